@@ -1,0 +1,132 @@
+"""Gains and limits of the adaptive slip controllers (the paper's K, K_T, K_FT, Gamma, Upsilon,
+sigma, beta) and of their discrete-time implementation.
+
+The paper gives no gains. ``config/ep07_<law>.yaml`` holds the ones chosen for the EP07 bogie and
+the README says how they were found. Units: 1/s for K, K_T, K_FT, beta; Gamma and Upsilon are
+diagonal (positive definite as the theorems require) with units that make theta_f and a
+dimensionless.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields
+
+
+def _check_positive(obj: object, names: tuple[str, ...], allow_zero: bool = False) -> None:
+    for name in names:
+        value = getattr(obj, name)
+        values = value if isinstance(value, tuple) else (value,)
+        for item in values:
+            ok = math.isfinite(item) and (item >= 0.0 if allow_zero else item > 0.0)
+            if not ok:
+                bound = ">= 0" if allow_zero else "> 0"
+                raise ValueError(f"{type(obj).__name__}.{name} must be finite and {bound}, got {value!r}")
+
+
+@dataclass(frozen=True)
+class Gains:
+    """Design parameters of Theorems 1-6.
+
+    Attributes
+    ----------
+    k : float
+        K [1/s] in (16)/(49): bandwidth of the slip (or slip-velocity) error. Larger K shrinks the
+        UUB bound eps/K_min; too large excites the torque loop and the sampling.
+    k_t : float
+        K_T [1/s] in (20), (30), (51), (53): torque-error gain of Theorems 1, 2, 4, 5.
+    k_ft : float
+        K_FT [1/s] in (37), (55): filtered-torque-error gain of Theorems 3 and 6.
+    gamma : tuple[float, float, float]
+        diag(Gamma) of (23)/(52): adaptation gains of theta_f = [c_mu, c_f1, c_f2].
+    upsilon : tuple[float, float]
+        diag(Upsilon) of (32)/(39)/(54)/(56): adaptation gains of a = [a_1, a_2].
+    sigma : float
+        sigma of the sigma-modification -sigma ||e|| Gamma theta; > 0 keeps theta, a bounded.
+    beta : float
+        beta [1/s] of the command filter (34), Theorems 3 and 6.
+    derivative_filter_rad_s : float
+        Bandwidth [rad/s] of the filtered derivative that stands for dT_Nd/dt in Theorems 1, 2,
+        4, 5 (same first-order filter as (34): dT_Nd/dt ~ beta_d (T_Nd - y), dy/dt = beta_d
+        (T_Nd - y)).
+    torque_error_scale_nm : float
+        T_ref [N m]: ||e|| in the sigma-modification is computed as sqrt(e_s^2 + (e_T/T_ref)^2)
+        so that a dimensionless slip error and a torque error can be added (PAPER_NOTES:
+        "Scaling").
+    tau0_s : float
+        tau_0 [s], nominal torque-generation time constant of (5)/(27).
+    gamma0 : float
+        gamma_0 [-], nominal torque-generation gain of (5)/(27).
+    """
+
+    k: float = 400.0
+    k_t: float = 1000.0
+    k_ft: float = 1000.0
+    gamma: tuple[float, float, float] = (20.0, 20.0, 20.0)
+    upsilon: tuple[float, float] = (1e-8, 1e-8)
+    sigma: float = 0.1
+    beta: float = 1000.0
+    derivative_filter_rad_s: float = 1000.0
+    torque_error_scale_nm: float = 1000.0
+    tau0_s: float = 0.2
+    gamma0: float = 1.0
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "gamma", tuple(float(g) for g in self.gamma))
+        object.__setattr__(self, "upsilon", tuple(float(u) for u in self.upsilon))
+        if len(self.gamma) != 3 or len(self.upsilon) != 2:
+            raise ValueError("Gains.gamma needs 3 entries (c_mu, c_f1, c_f2), upsilon 2 (a_1, a_2)")
+        _check_positive(
+            self,
+            ("k", "k_t", "k_ft", "gamma", "upsilon", "beta", "derivative_filter_rad_s",
+             "torque_error_scale_nm", "tau0_s", "gamma0"),
+        )
+        _check_positive(self, ("sigma",), allow_zero=True)
+
+    @property
+    def p1(self) -> float:
+        """p_1 = 1/tau_0 [1/s], eq. (27)."""
+        return 1.0 / self.tau0_s
+
+    @property
+    def p2(self) -> float:
+        """p_2 = gamma_0/tau_0 [1/s], eq. (27)."""
+        return self.gamma0 / self.tau0_s
+
+
+@dataclass(frozen=True)
+class Limits:
+    """Where and how hard the controller may act.
+
+    Attributes
+    ----------
+    torque_max_nm : float
+        |T_z| <= torque_max_nm [N m]; while the command is clipped the adaptation is frozen.
+    v_min_m_s, v_max_m_s : float
+        The band 0 < v_min < |v| < v_max of Sec. 2.2 [m/s]. Outside it slip is not defined
+        (or the design speed is exceeded) and the controller falls back to a guard torque.
+    guard_torque_nm : float
+        |T_z| target [N m] outside the band, signed as s_d (traction +, braking -); 0 means
+        "no torque where slip cannot be controlled".
+    torque_ramp_nm_s : float
+        Rate [N m/s] at which the command moves to the guard torque (or to 0 on invalid input).
+    """
+
+    torque_max_nm: float = 80_000.0
+    v_min_m_s: float = 1.0
+    v_max_m_s: float = 60.0
+    guard_torque_nm: float = 0.0
+    torque_ramp_nm_s: float = 100_000.0
+
+    def __post_init__(self) -> None:
+        _check_positive(self, ("torque_max_nm", "v_min_m_s", "v_max_m_s", "torque_ramp_nm_s"))
+        _check_positive(self, ("guard_torque_nm",), allow_zero=True)
+        if self.v_max_m_s <= self.v_min_m_s:
+            raise ValueError(f"Limits: v_max_m_s ({self.v_max_m_s}) must exceed v_min_m_s ({self.v_min_m_s})")
+        if self.guard_torque_nm > self.torque_max_nm:
+            raise ValueError("Limits.guard_torque_nm must not exceed torque_max_nm")
+
+
+def field_names(cls: type) -> tuple[str, ...]:
+    """Names of a settings dataclass's fields, in declaration order."""
+    return tuple(f.name for f in fields(cls))

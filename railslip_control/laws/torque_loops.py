@@ -1,0 +1,170 @@
+"""The torque loops: how the desired torque T_Nd becomes the command T_z.
+
+Four variants, shared by the slip and the slip-velocity families:
+
+=====================  ==============================  ===========================  ==========
+class                  slip tracking                   slip-velocity tracking       tau, gamma
+=====================  ==============================  ===========================  ==========
+TorqueInput            T_z = T_Nd from (16)            T_z = T_Nd from (49)         (T_N input)
+KnownLag               (20), alpha (22): Theorem 1     (51): Theorem 4              known
+AdaptiveLag            (27)-(32): Theorem 2            (53), (54): Theorem 5        unknown
+CommandFilter          (34)-(39): Theorem 3            (55), (56): Theorem 6        unknown
+=====================  ==============================  ===========================  ==========
+
+Discrete-time implementation (sampling period dt_s, all loops):
+
+- The first-order filters are advanced with their exact zero-order-hold solution,
+  ``y <- T_Nd + (y - T_Nd) exp(-b dt)``, so any filter bandwidth b is stable at any dt.
+- The command filter (34) is such a filter with b = beta, state z, started at z(0) = T_Nd(0).
+- What stands for dT_Nd/dt in Theorems 1, 2, 4, 5 is the filtered ("dirty") derivative
+  ``b_d (T_Nd - y)`` of the same filter with b = derivative_filter_rad_s: the derivative of
+  T_Nd seen through a first-order low-pass of bandwidth b_d. It is re-started at y = T_Nd (zero
+  derivative) whenever the controller (re-)enters the velocity band.
+- The adaptive parameter a = [a_1, a_2] (Theorems 2, 3, 5, 6) starts at [1, 1], its value when
+  tau_0 = tau and gamma_0 = gamma (then 1/c_2 = 1 and c_1/c_2 = 1, eq. (27)-(28)).
+"""
+
+from __future__ import annotations
+
+import math
+
+from railslip_control.laws.settings import Gains
+
+
+class FirstOrderFilter:
+    """dy/dt = b (u - y), advanced exactly for piecewise-constant u (ZOH)."""
+
+    def __init__(self, bandwidth_rad_s: float) -> None:
+        self.bandwidth_rad_s = bandwidth_rad_s
+        self.y = 0.0
+        self._dt_s = -1.0
+        self._decay = 0.0
+
+    def reset(self, y: float) -> None:
+        self.y = y
+
+    def rate(self, u: float) -> float:
+        """b (u - y): the filter's derivative, the filtered derivative of u."""
+        return self.bandwidth_rad_s * (u - self.y)
+
+    def advance(self, u: float, dt_s: float) -> None:
+        if dt_s != self._dt_s:
+            self._dt_s = dt_s
+            self._decay = math.exp(-self.bandwidth_rad_s * dt_s)
+        self.y = u + (self.y - u) * self._decay
+
+
+class TorqueInput:
+    """T_N is the input: T_z = T_Nd ((16) or (49) alone, no torque loop).
+
+    Valid when the torque-generation lag (5) is negligible against the slip dynamics.
+    """
+
+    name = "torque_input"
+    adapts_a = False
+
+    def __init__(self, gains: Gains) -> None:
+        self.gains = gains
+
+    def reset(self, t_nd: float) -> None:
+        pass
+
+    def command(self, t_nd: float, torque_nm: float, alpha: float, a: list[float]):
+        """Return (T_z, torque error e_T = T_N - T_Nd, regressor for a: None)."""
+        return t_nd, torque_nm - t_nd, None
+
+    def advance(self, t_nd: float, dt_s: float) -> None:
+        pass
+
+    @property
+    def filter_state(self) -> float:
+        return math.nan
+
+
+class KnownLag(TorqueInput):
+    """Eq. (20)/(51), tau and gamma known (Theorems 1 and 4); tau = tau_0, gamma = gamma_0::
+
+        T_z = (tau/gamma) (dT_Nd/dt + (1/tau)(T_Nd + e_T) - K_T e_T + alpha),  e_T = T_N - T_Nd
+
+    dT_Nd/dt is the filtered derivative of the module docstring.
+    """
+
+    name = "known_lag"
+
+    def __init__(self, gains: Gains) -> None:
+        super().__init__(gains)
+        self.derivative = FirstOrderFilter(gains.derivative_filter_rad_s)
+
+    def reset(self, t_nd: float) -> None:
+        self.derivative.reset(t_nd)
+
+    def command(self, t_nd: float, torque_nm: float, alpha: float, a: list[float]):
+        g = self.gains
+        e_t = torque_nm - t_nd
+        t_nd_rate = self.derivative.rate(t_nd)
+        t_z = g.tau0_s / g.gamma0 * (t_nd_rate + torque_nm / g.tau0_s - g.k_t * e_t + alpha)
+        return t_z, e_t, None
+
+    def advance(self, t_nd: float, dt_s: float) -> None:
+        self.derivative.advance(t_nd, dt_s)
+
+    @property
+    def filter_state(self) -> float:
+        return self.derivative.y
+
+
+class AdaptiveLag(KnownLag):
+    """Eqs. (27)-(32)/(53)-(54), tau and gamma unknown (Theorems 2 and 5)::
+
+        xi_T = [-dT_Nd/dt, -p_1 (T_Nd + e_T)]                      (29)
+        T_z  = (1/p_2) (-a^T xi_T - K_T e_T + alpha)                (30)/(53)
+        da/dt = e_T Upsilon xi_T - sigma ||e|| Upsilon a           (32)/(54)
+    """
+
+    name = "adaptive_lag"
+    adapts_a = True
+
+    def command(self, t_nd: float, torque_nm: float, alpha: float, a: list[float]):
+        g = self.gains
+        e_t = torque_nm - t_nd
+        xi_t = (-self.derivative.rate(t_nd), -g.p1 * torque_nm)
+        t_z = (-(a[0] * xi_t[0] + a[1] * xi_t[1]) - g.k_t * e_t + alpha) / g.p2
+        return t_z, e_t, xi_t
+
+
+class CommandFilter(TorqueInput):
+    """Eqs. (34)-(39)/(55)-(56), command filtering, tau and gamma unknown (Theorems 3 and 6)::
+
+        dz/dt = -beta (z - T_Nd),  z(0) = T_Nd(0)                  (34)
+        e_FT  = T_N - z
+        xi_FT = [beta (z - T_Nd), -p_1 (z + e_FT)]                 (36)
+        T_z   = (1/p_2) (-a^T xi_FT - K_FT e_FT + alpha)            (37)/(55)
+        da/dt = e_FT Upsilon xi_FT - sigma ||e|| Upsilon a         (39)/(56)
+
+    No derivative of T_Nd is needed.
+    """
+
+    name = "command_filter"
+    adapts_a = True
+
+    def __init__(self, gains: Gains) -> None:
+        super().__init__(gains)
+        self.filter = FirstOrderFilter(gains.beta)
+
+    def reset(self, t_nd: float) -> None:
+        self.filter.reset(t_nd)
+
+    def command(self, t_nd: float, torque_nm: float, alpha: float, a: list[float]):
+        g = self.gains
+        z = self.filter.y
+        e_ft = torque_nm - z
+        xi_ft = (g.beta * (z - t_nd), -g.p1 * torque_nm)
+        t_z = (-(a[0] * xi_ft[0] + a[1] * xi_ft[1]) - g.k_ft * e_ft + alpha) / g.p2
+        return t_z, e_ft, xi_ft
+
+    def advance(self, t_nd: float, dt_s: float) -> None:
+        self.filter.advance(t_nd, dt_s)
+
+    @property
+    def filter_state(self) -> float:
+        return self.filter.y
