@@ -12,6 +12,7 @@ One sample of :meth:`AdaptiveSlipController.step` (sampling period dt_s):
    theta_f, a).
 5. Adaptive laws, integrated by forward Euler over dt_s:
    theta_f += dt (e Gamma xi_f - sigma ||e|| Gamma theta_f)        (23), (39), (52), (56)
+   (Gamma optionally scaled by (v/v_ref)^2 in slip tracking, see Gains)
    a       += dt (e_T Upsilon xi_T - sigma ||e|| Upsilon a)        (32), (39), (54), (56)
    with ||e|| = sqrt(e^2 + (e_T / T_ref)^2), T_ref = torque_error_scale_nm.
 6. Filters of the torque loop advanced (exact ZOH update).
@@ -151,8 +152,9 @@ class AdaptiveSlipController(SlipLaw):
             e_norm = math.sqrt(e * e + (e_t / g.torque_error_scale_nm) ** 2)
             leak = g.sigma * e_norm
             th, gm = self.theta, g.gamma
+            rate = dt_s * self.tracking.adaptation_scale(v_m_s, g.adaptation_reference_speed_m_s)
             for i in range(3):
-                th[i] += dt_s * gm[i] * (e * xi[i] - leak * th[i])
+                th[i] += rate * gm[i] * (e * xi[i] - leak * th[i])
             if xi_a is not None:
                 a, up = self.a, g.upsilon
                 for i in range(2):

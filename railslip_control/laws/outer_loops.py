@@ -24,6 +24,14 @@ class SlipTracking:
     def __init__(self, model: NominalModel) -> None:
         self.model = model
 
+    @staticmethod
+    def adaptation_scale(v_m_s: float, reference_speed_m_s: float) -> float:
+        """(v/v_ref)^2 when v_ref > 0, else 1 (see Gains.adaptation_reference_speed_m_s)."""
+        if reference_speed_m_s > 0.0:
+            ratio = v_m_s / reference_speed_m_s
+            return ratio * ratio
+        return 1.0
+
     def outer(
         self, theta: list[float], k: float, s: float, omega_rad_s: float, v_m_s: float,
         accel_m_s2: float, s_d: float, s_d_rate_1_s: float,
@@ -52,6 +60,11 @@ class SlipVelocityTracking:
 
     def __init__(self, model: NominalModel) -> None:
         self.model = model
+
+    @staticmethod
+    def adaptation_scale(v_m_s: float, reference_speed_m_s: float) -> float:
+        """Always 1: xi_f of (48) carries no 1/v."""
+        return 1.0
 
     def outer(
         self, theta: list[float], k: float, s: float, omega_rad_s: float, v_m_s: float,

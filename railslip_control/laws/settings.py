@@ -53,6 +53,12 @@ class Gains:
         T_ref [N m]: ||e|| in the sigma-modification is computed as sqrt(e_s^2 + (e_T/T_ref)^2)
         so that a dimensionless slip error and a torque error can be added (PAPER_NOTES:
         "Scaling").
+    adaptation_reference_speed_m_s : float
+        v_ref [m/s]; 0 (default) integrates (23)/(39) as written. When > 0, the slip-tracking laws
+        use Gamma (v/v_ref)^2 in place of Gamma: xi_f of (13) scales with 1/v, so the adaptive
+        loop's bandwidth (~ sqrt(Gamma) |xi_f|) grows like 1/v as the vehicle slows and the loop
+        goes unstable at low speed; the scaling keeps it speed-independent, the same as in the
+        slip-velocity laws (48), where xi_f does not carry 1/v. No effect on Theorems 4-6.
     tau0_s : float
         tau_0 [s], nominal torque-generation time constant of (5)/(27).
     gamma0 : float
@@ -62,12 +68,13 @@ class Gains:
     k: float = 400.0
     k_t: float = 1000.0
     k_ft: float = 1000.0
-    gamma: tuple[float, float, float] = (20.0, 20.0, 20.0)
+    gamma: tuple[float, float, float] = (30.0, 30.0, 30.0)
     upsilon: tuple[float, float] = (1e-8, 1e-8)
     sigma: float = 0.1
     beta: float = 1000.0
     derivative_filter_rad_s: float = 1000.0
     torque_error_scale_nm: float = 1000.0
+    adaptation_reference_speed_m_s: float = 0.0
     tau0_s: float = 0.2
     gamma0: float = 1.0
 
@@ -81,7 +88,7 @@ class Gains:
             ("k", "k_t", "k_ft", "gamma", "upsilon", "beta", "derivative_filter_rad_s",
              "torque_error_scale_nm", "tau0_s", "gamma0"),
         )
-        _check_positive(self, ("sigma",), allow_zero=True)
+        _check_positive(self, ("sigma", "adaptation_reference_speed_m_s"), allow_zero=True)
 
     @property
     def p1(self) -> float:

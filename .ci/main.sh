@@ -1,0 +1,8 @@
+#!/usr/bin/env bash
+# The README's main command: set up .venv if needed, then run the paper's Sec. 3 experiment
+# (Theorem 3, s_d = 0.1, 5 s) and write its results under runs/.
+set -euo pipefail
+repo="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+source "$repo/.ci/venv.sh"
+cd "$repo"
+exec python -m railslip_sim.experiment "$@"

@@ -1,0 +1,223 @@
+"""Every controller parameter, declared once: name, default, unit, range, meaning.
+
+This table drives the ROS parameter declarations of the controller node, the validation of live
+updates, the parameter files in ``config/`` (:func:`load_params_file`) and the README table
+(``python -m railslip_control.parameters`` prints it). Names are the ROS names (dotted groups).
+Defaults come from the dataclasses, so there is one source for each value.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from railslip_control.adhesion import AdhesionCurve59
+from railslip_control.laws.settings import Gains, Limits
+from railslip_control.laws.theorems import ADAPTIVE_LAWS
+from railslip_control.nominal_models import NominalModel
+
+CONTROLLER_NODE = "railslip_controller"
+
+_G, _L, _M, _A = Gains(), Limits(), NominalModel(), AdhesionCurve59()
+
+
+@dataclass(frozen=True)
+class ParamSpec:
+    """One parameter. ``lo``/``hi`` bound numbers (and each entry of an array), inclusive;
+    ``lo_open`` makes the lower bound strict. ``read_only`` ones are fixed once the node runs."""
+
+    name: str
+    default: Any
+    unit: str
+    description: str
+    lo: float | None = None
+    hi: float | None = None
+    lo_open: bool = False
+    read_only: bool = False
+    choices: tuple[str, ...] = ()
+
+    def validate(self, value: Any) -> str | None:
+        """Return why ``value`` is not acceptable, or None."""
+        if self.choices:
+            if value not in self.choices:
+                return f"{self.name} must be one of {', '.join(self.choices)}; got {value!r}"
+            return None
+        if isinstance(self.default, tuple):
+            if not isinstance(value, (list, tuple)) or len(value) != len(self.default):
+                return f"{self.name} must be a list of {len(self.default)} numbers; got {value!r}"
+            items = list(value)
+        else:
+            items = [value]
+        for item in items:
+            if isinstance(item, bool) or not isinstance(item, (int, float)):
+                return f"{self.name} must be a number; got {item!r}"
+            if not math.isfinite(item):
+                return f"{self.name} must be finite; got {item!r}"
+            if self.lo is not None and (item <= self.lo if self.lo_open else item < self.lo):
+                return f"{self.name} must be {'>' if self.lo_open else '>='} {self.lo:g} {self.unit}; got {item!r}"
+            if self.hi is not None and item > self.hi:
+                return f"{self.name} must be <= {self.hi:g} {self.unit}; got {item!r}"
+        return None
+
+
+def _p(name, default, unit, description, lo=None, hi=None, lo_open=False, read_only=False, choices=()):
+    return ParamSpec(name, default, unit, description, lo, hi, lo_open, read_only, tuple(choices))
+
+
+CONTROLLER_PARAMETERS: tuple[ParamSpec, ...] = (
+    _p("law", "theorem3", "-", "control law (theorem1..6, slip_torque_input, "
+       "slip_velocity_torque_input); fixed while running", read_only=True,
+       choices=tuple(ADAPTIVE_LAWS)),
+    _p("control_period_s", 1e-3, "s", "sampling period of the law; the node's timer in real-time mode",
+       lo=1e-5, hi=0.1, read_only=True),
+    _p("s_d", 0.1, "-", "desired slip when no desired-slip topic is given (traction > 0, braking < 0)",
+       lo=-0.5, hi=0.5),
+    _p("gains.k", _G.k, "1/s", "K of (16)/(49); larger shrinks the slip error bound", lo=0.0, lo_open=True, hi=1e5),
+    _p("gains.k_t", _G.k_t, "1/s", "K_T of (20)/(30)/(51)/(53), Theorems 1, 2, 4, 5", lo=0.0, lo_open=True, hi=1e6),
+    _p("gains.k_ft", _G.k_ft, "1/s", "K_FT of (37)/(55), Theorems 3, 6", lo=0.0, lo_open=True, hi=1e6),
+    _p("gains.gamma", _G.gamma, "-", "diag(Gamma) of (23)/(52) for [c_mu, c_f1, c_f2]", lo=0.0, lo_open=True, hi=1e6),
+    _p("gains.upsilon", _G.upsilon, "-", "diag(Upsilon) of (32)/(39)/(54)/(56) for [a_1, a_2]",
+       lo=0.0, lo_open=True, hi=1.0),
+    _p("gains.sigma", _G.sigma, "-", "sigma of the sigma-modification (0 disables it)", lo=0.0, hi=1e3),
+    _p("gains.beta", _G.beta, "1/s", "beta of the command filter (34)", lo=0.0, lo_open=True, hi=1e6),
+    _p("gains.derivative_filter_rad_s", _G.derivative_filter_rad_s, "rad/s",
+       "bandwidth of the filtered dT_Nd/dt (Theorems 1, 2, 4, 5)", lo=0.0, lo_open=True, hi=1e6),
+    _p("gains.torque_error_scale_nm", _G.torque_error_scale_nm, "N m",
+       "T_ref in ||e|| = sqrt(e^2 + (e_T/T_ref)^2)", lo=0.0, lo_open=True),
+    _p("gains.adaptation_reference_speed_m_s", _G.adaptation_reference_speed_m_s, "m/s",
+       "v_ref: slip laws use Gamma (v/v_ref)^2 (0: as written in (23)/(39))", lo=0.0, hi=100.0),
+    _p("gains.tau0_s", _G.tau0_s, "s", "nominal torque lag tau_0 of (27) (the known tau in Thm 1, 4)",
+       lo=0.0, lo_open=True, hi=10.0),
+    _p("gains.gamma0", _G.gamma0, "-", "nominal torque gain gamma_0 of (27)", lo=0.0, lo_open=True, hi=10.0),
+    _p("limits.torque_max_nm", _L.torque_max_nm, "N m", "|T_z| limit; adaptation frozen while clipped",
+       lo=0.0, lo_open=True),
+    _p("limits.v_min_m_s", _L.v_min_m_s, "m/s", "lower edge of the velocity band (slip undefined below)",
+       lo=0.0, lo_open=True),
+    _p("limits.v_max_m_s", _L.v_max_m_s, "m/s", "upper edge of the velocity band", lo=0.0, lo_open=True),
+    _p("limits.guard_torque_nm", _L.guard_torque_nm, "N m",
+       "|torque| held outside the band, signed as s_d", lo=0.0),
+    _p("limits.torque_ramp_nm_s", _L.torque_ramp_nm_s, "N m/s",
+       "rate of the ramp to the guard torque (or to 0 on bad input)", lo=0.0, lo_open=True),
+    _p("model.wheel_radius_m", _M.wheel_radius_m, "m", "nominal R", lo=0.0, lo_open=True, hi=5.0),
+    _p("model.wheel_inertia_kg_m2", _M.wheel_inertia_kg_m2, "kg m^2", "nominal J", lo=0.0, lo_open=True),
+    _p("model.mass_kg", _M.mass_kg, "kg", "nominal M (mass on the driven axle)", lo=0.0, lo_open=True),
+    _p("model.normal_force_n", 0.0, "N", "nominal N_0; 0 means M g", lo=0.0),
+    _p("model.adhesion.mu_max", _A.mu_max, "-", "nominal mu_max of (59)", lo=0.0, lo_open=True, hi=1.0),
+    _p("model.adhesion.s_max", _A.s_max, "-", "nominal s_max of (59)", lo=0.0, lo_open=True, hi=1.0),
+    _p("model.adhesion.kappa", _A.kappa, "-", "kappa of (59)", lo=0.0, lo_open=True, hi=10.0),
+    _p("model.friction_coeff_nm_s_rad", _M.friction_coeff_nm_s_rad, "N m s/rad", "b_T0 in T_f0 = b_T0 omega",
+       lo=0.0),
+    _p("model.resistance_linear_n_s_m", _M.resistance_linear_n_s_m, "N s/m", "a_F0 in F_f0", lo=0.0),
+    _p("model.resistance_quadratic_n_s2_m2", _M.resistance_quadratic_n_s2_m2, "N s^2/m^2", "b_F0 in F_f0",
+       lo=0.0),
+)
+
+SPECS = {spec.name: spec for spec in CONTROLLER_PARAMETERS}
+
+
+def defaults() -> dict[str, Any]:
+    return {spec.name: spec.default for spec in CONTROLLER_PARAMETERS}
+
+
+def validate(values: dict[str, Any]) -> list[str]:
+    """Reasons why a full or partial set of values is invalid (empty when valid), including the
+    cross-checks the dataclasses make (v_max > v_min, guard torque <= limit)."""
+    reasons = []
+    for name, value in values.items():
+        spec = SPECS.get(name)
+        if spec is None:
+            reasons.append(f"unknown parameter {name!r}")
+            continue
+        why = spec.validate(value)
+        if why:
+            reasons.append(why)
+    if not reasons:
+        merged = {**defaults(), **values}
+        try:
+            build_settings(merged)
+        except ValueError as exc:
+            reasons.append(str(exc))
+    return reasons
+
+
+def build_settings(values: dict[str, Any]) -> tuple[NominalModel, Gains, Limits]:
+    """The model, gains and limits a full set of parameter values describes."""
+    v = values
+    model = NominalModel(
+        wheel_radius_m=float(v["model.wheel_radius_m"]),
+        wheel_inertia_kg_m2=float(v["model.wheel_inertia_kg_m2"]),
+        mass_kg=float(v["model.mass_kg"]),
+        normal_force_n=float(v["model.normal_force_n"]) or None,
+        adhesion=AdhesionCurve59(float(v["model.adhesion.mu_max"]), float(v["model.adhesion.s_max"]),
+                                 float(v["model.adhesion.kappa"])),
+        friction_coeff_nm_s_rad=float(v["model.friction_coeff_nm_s_rad"]),
+        resistance_linear_n_s_m=float(v["model.resistance_linear_n_s_m"]),
+        resistance_quadratic_n_s2_m2=float(v["model.resistance_quadratic_n_s2_m2"]),
+    )
+    gains = Gains(**{name: v[f"gains.{name}"] for name in (
+        "k", "k_t", "k_ft", "gamma", "upsilon", "sigma", "beta", "derivative_filter_rad_s",
+        "torque_error_scale_nm", "adaptation_reference_speed_m_s", "tau0_s", "gamma0")})
+    limits = Limits(**{name: float(v[f"limits.{name}"]) for name in (
+        "torque_max_nm", "v_min_m_s", "v_max_m_s", "guard_torque_nm", "torque_ramp_nm_s")})
+    return model, gains, limits
+
+
+def make_law(values: dict[str, Any]):
+    """A fresh law instance for a full set of parameter values."""
+    model, gains, limits = build_settings(values)
+    return ADAPTIVE_LAWS[values["law"]](model, gains, limits)
+
+
+def flatten_params(tree: dict[str, Any], prefix: str = "") -> dict[str, Any]:
+    flat = {}
+    for key, value in tree.items():
+        name = f"{prefix}{key}"
+        if isinstance(value, dict):
+            flat.update(flatten_params(value, name + "."))
+        else:
+            flat[name] = tuple(value) if isinstance(value, list) else value
+    return flat
+
+
+def load_params_file(path: str | Path, node: str = CONTROLLER_NODE) -> dict[str, Any]:
+    """Read a ROS 2 parameter file (``node: {ros__parameters: {...}}``, nested groups allowed),
+    validate the node's parameters and return the full set (defaults filled in)."""
+    path = Path(path)
+    try:
+        doc = yaml.safe_load(path.read_text())
+    except OSError as exc:
+        raise ValueError(f"cannot read parameter file {path}: {exc.strerror}") from exc
+    except yaml.YAMLError as exc:
+        raise ValueError(f"{path} is not valid YAML: {exc}") from exc
+    section = (doc or {}).get(node, (doc or {}).get(f"/{node}"))
+    if not isinstance(section, dict) or "ros__parameters" not in section:
+        raise ValueError(f"{path} has no '{node}: ros__parameters:' section")
+    values = flatten_params(section["ros__parameters"] or {})
+    reasons = validate(values)
+    if reasons:
+        raise ValueError(f"{path}: " + "; ".join(reasons))
+    return {**defaults(), **values}
+
+
+def markdown_table() -> str:
+    """The README's parameter table."""
+    rows = ["| name | default | unit | range | meaning |", "|---|---|---|---|---|"]
+    for s in CONTROLLER_PARAMETERS:
+        if s.choices:
+            rng = "one of the laws"
+        else:
+            lo = "" if s.lo is None else (f"> {s.lo:g}" if s.lo_open else f">= {s.lo:g}")
+            hi = "" if s.hi is None else f"<= {s.hi:g}"
+            rng = ", ".join(x for x in (lo, hi) if x) or "any"
+        default = list(s.default) if isinstance(s.default, tuple) else s.default
+        ro = " (read-only)" if s.read_only else ""
+        rows.append(f"| `{s.name}` | {default} | {s.unit} | {rng} | {s.description}{ro} |")
+    return "\n".join(rows)
+
+
+if __name__ == "__main__":
+    print(markdown_table())

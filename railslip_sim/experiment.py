@@ -1,0 +1,90 @@
+"""The paper's Sec. 3 experiment offline (no ROS): one scenario file, one controller file.
+
+    python -m railslip_sim.experiment [--scenario config/ep07_sec3.yaml]
+                                      [--controller config/ep07_theorem3.yaml] [--out runs]
+
+Writes into a new folder ``<out>/<timestamp>_<law>/``: the metrics (metrics.json), the traces
+(traces.npz), copies of both parameter files, and the Figs. 4-7 style plots; prints the metrics.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import shutil
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from railslip_control.parameters import load_params_file, make_law
+from railslip_sim.closed_loop import run_closed_loop
+from railslip_sim.ep07_bogie import EP07Bogie
+from railslip_sim.metrics import run_metrics
+from railslip_sim.scenario_config import load_scenario
+
+CONFIG_DIR = Path(__file__).resolve().parent.parent / "config"
+
+
+def run_files(scenario_path: Path, controller_path: Path, progress=None):
+    """Run the closed loop the two files describe; return (traces, metrics, scenario config, law)."""
+    cfg = load_scenario(scenario_path)
+    values = load_params_file(controller_path)
+    if abs(values["control_period_s"] - cfg.scenario.control_period_s) > 1e-12:
+        raise ValueError(
+            f"control_period_s differs: {values['control_period_s']} s in {controller_path}, "
+            f"{cfg.scenario.control_period_s} s in {scenario_path}")
+    law = make_law(values)
+    plant = EP07Bogie(cfg.plant, cfg.sensors, seed=cfg.seed)
+    plant.reset(v0_m_s=cfg.scenario.v0_m_s, s0=cfg.scenario.s0)
+    traces = run_closed_loop(plant, law, cfg.scenario, progress=progress)
+    return traces, run_metrics(traces), cfg, law
+
+
+def _progress_bar(fraction: float) -> None:
+    done = int(40 * fraction)
+    sys.stderr.write(f"\r[{'#' * done}{'.' * (40 - done)}] {100 * fraction:5.1f} %")
+    if fraction >= 1.0:
+        sys.stderr.write("\n")
+    sys.stderr.flush()
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--scenario", type=Path, default=CONFIG_DIR / "ep07_sec3.yaml")
+    parser.add_argument("--controller", type=Path, default=CONFIG_DIR / "ep07_theorem3.yaml")
+    parser.add_argument("--out", type=Path, default=Path("runs"))
+    parser.add_argument("--no-plots", action="store_true")
+    args = parser.parse_args(argv)
+    started = time.perf_counter()
+    try:
+        traces, metrics, cfg, law = run_files(args.scenario, args.controller, _progress_bar)
+    except ValueError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    wall = time.perf_counter() - started
+    run_dir = args.out / f"{time.strftime('%Y%m%d-%H%M%S')}_{law.name}"
+    suffix = 1
+    while run_dir.exists():
+        run_dir = args.out / f"{time.strftime('%Y%m%d-%H%M%S')}_{law.name}_{suffix}"
+        suffix += 1
+    run_dir.mkdir(parents=True)
+    shutil.copy(args.scenario, run_dir / "scenario.yaml")
+    shutil.copy(args.controller, run_dir / "controller.yaml")
+    np.savez_compressed(run_dir / "traces.npz", **traces)
+    (run_dir / "metrics.json").write_text(json.dumps(metrics.as_dict(), indent=2))
+    if not args.no_plots:
+        from railslip_sim.plots import plot_run
+
+        plot_run(traces, run_dir, title=f"{law.name} on {args.scenario.name}",
+                 wheel_radius_m=cfg.plant.wheel_radius_m)
+    print(f"law {law.name}, scenario {args.scenario.name}: {traces['t_s'][-1] + cfg.scenario.control_period_s:.2f} s "
+          f"simulated in {wall:.2f} s")
+    print(metrics.format())
+    print(f"results in {run_dir}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,30 @@
+"""ament_python packaging: `colcon build` puts the executables in lib/railslip/ so that
+`ros2 run railslip <exe>` finds them, and registers the package in the ament index."""
+
+from glob import glob
+
+from setuptools import find_packages, setup
+
+PACKAGE = "railslip"
+
+setup(
+    name=PACKAGE,
+    version="0.1.0",
+    packages=find_packages(include=["railslip_control*", "railslip_sim*", "railslip_msgs_py*"]),
+    data_files=[
+        ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
+        (f"share/{PACKAGE}", ["package.xml"]),
+        (f"share/{PACKAGE}/config", glob("config/*.yaml")),
+    ],
+    install_requires=["setuptools"],
+    zip_safe=True,
+    maintainer="railslip developers",
+    maintainer_email="railslip@example.com",
+    description="Adaptive wheel-slip control for railway traction drives (ROS 2 Jazzy)",
+    license="Apache-2.0",
+    entry_points={
+        "console_scripts": [
+            "experiment = railslip_sim.experiment:main",
+        ],
+    },
+)

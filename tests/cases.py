@@ -1,0 +1,39 @@
+"""Shared test helpers: run a law from the config files on a scenario file, with overrides."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from railslip_control.parameters import load_params_file, make_law
+from railslip_sim.closed_loop import run_closed_loop
+from railslip_sim.ep07_bogie import EP07Bogie
+from railslip_sim.metrics import run_metrics
+from railslip_sim.scenario_config import build_scenario, load_scenario
+
+REPO = Path(__file__).resolve().parent.parent
+CONFIG = REPO / "config"
+
+SLIP_LAWS = ("theorem1", "theorem2", "theorem3")
+VELOCITY_LAWS = ("theorem4", "theorem5", "theorem6")
+TORQUE_INPUT_LAWS = ("slip_torque_input", "slip_velocity_torque_input")
+
+
+def run_case(law: str, scenario: str = "ep07_sec3.yaml", controller: dict | None = None,
+             scenario_overrides: dict | None = None, model=None):
+    """Run config/ep07_<law>.yaml on config/<scenario>; return (traces, metrics, law object).
+
+    ``controller`` overrides controller parameters by ROS name; ``scenario_overrides`` overrides
+    scenario parameters by name; ``model`` replaces the law's nominal model.
+    """
+    values = load_params_file(CONFIG / f"ep07_{law}.yaml")
+    values.update(controller or {})
+    ctrl = make_law(values)
+    if model is not None:
+        ctrl = type(ctrl)(model, ctrl.gains, ctrl.limits)
+    cfg = load_scenario(CONFIG / scenario)
+    if scenario_overrides:
+        cfg = build_scenario({**cfg.values, **scenario_overrides})
+    plant = EP07Bogie(cfg.plant, cfg.sensors, seed=cfg.seed)
+    plant.reset(v0_m_s=cfg.scenario.v0_m_s, s0=cfg.scenario.s0)
+    traces = run_closed_loop(plant, ctrl, cfg.scenario)
+    return traces, run_metrics(traces), ctrl
