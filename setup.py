@@ -24,7 +24,7 @@ setup(
     license="Apache-2.0",
     entry_points={
         "console_scripts": [
-            "experiment = railslip_sim.experiment:main",
+            "offline_experiment = railslip_sim.experiment:main",
         ],
     },
 )

@@ -10,7 +10,7 @@ railslip_controller:
       k: 400.0
       k_t: 1000.0
       k_ft: 1000.0
-      gamma: [30.0, 30.0, 30.0]
+      gamma: [30.0, 3.0, 3.0]
       upsilon: [1.0e-8, 1.0e-8]
       sigma: 0.1
       beta: 1000.0

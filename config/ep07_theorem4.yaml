@@ -10,7 +10,7 @@ railslip_controller:
       k: 400.0
       k_t: 1000.0
       k_ft: 1000.0
-      gamma: [0.2, 0.2, 0.2]
+      gamma: [0.2, 0.02, 0.02]
       upsilon: [1.0e-8, 1.0e-8]
       sigma: 0.1
       beta: 1000.0

@@ -1,6 +1,6 @@
 """The paper's Sec. 3 experiment offline (no ROS): one scenario file, one controller file.
 
-    python -m railslip_sim.experiment [--scenario config/ep07_sec3.yaml]
+    ros2 run railslip offline_experiment [--scenario config/ep07_sec3.yaml]
                                       [--controller config/ep07_theorem3.yaml] [--out runs]
 
 Writes into a new folder ``<out>/<timestamp>_<law>/``: the metrics (metrics.json), the traces
@@ -19,13 +19,11 @@ from pathlib import Path
 import numpy as np
 
 from railslip_control.parameters import load_params_file, make_law
+from railslip_control.paths import config_dir
 from railslip_sim.closed_loop import run_closed_loop
 from railslip_sim.ep07_bogie import EP07Bogie
 from railslip_sim.metrics import run_metrics
 from railslip_sim.scenario_config import load_scenario
-
-CONFIG_DIR = Path(__file__).resolve().parent.parent / "config"
-
 
 def run_files(scenario_path: Path, controller_path: Path, progress=None):
     """Run the closed loop the two files describe; return (traces, metrics, scenario config, law)."""
@@ -52,8 +50,8 @@ def _progress_bar(fraction: float) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--scenario", type=Path, default=CONFIG_DIR / "ep07_sec3.yaml")
-    parser.add_argument("--controller", type=Path, default=CONFIG_DIR / "ep07_theorem3.yaml")
+    parser.add_argument("--scenario", type=Path, default=config_dir() / "ep07_sec3.yaml")
+    parser.add_argument("--controller", type=Path, default=config_dir() / "ep07_theorem3.yaml")
     parser.add_argument("--out", type=Path, default=Path("runs"))
     parser.add_argument("--no-plots", action="store_true")
     args = parser.parse_args(argv)

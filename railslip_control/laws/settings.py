@@ -13,7 +13,7 @@ import math
 from dataclasses import dataclass, fields
 
 
-def _check_positive(obj: object, names: tuple[str, ...], allow_zero: bool = False) -> None:
+def check_positive(obj: object, names: tuple[str, ...], allow_zero: bool = False) -> None:
     for name in names:
         value = getattr(obj, name)
         values = value if isinstance(value, tuple) else (value,)
@@ -68,7 +68,7 @@ class Gains:
     k: float = 400.0
     k_t: float = 1000.0
     k_ft: float = 1000.0
-    gamma: tuple[float, float, float] = (30.0, 30.0, 30.0)
+    gamma: tuple[float, float, float] = (30.0, 3.0, 3.0)
     upsilon: tuple[float, float] = (1e-8, 1e-8)
     sigma: float = 0.1
     beta: float = 1000.0
@@ -83,12 +83,12 @@ class Gains:
         object.__setattr__(self, "upsilon", tuple(float(u) for u in self.upsilon))
         if len(self.gamma) != 3 or len(self.upsilon) != 2:
             raise ValueError("Gains.gamma needs 3 entries (c_mu, c_f1, c_f2), upsilon 2 (a_1, a_2)")
-        _check_positive(
+        check_positive(
             self,
             ("k", "k_t", "k_ft", "gamma", "upsilon", "beta", "derivative_filter_rad_s",
              "torque_error_scale_nm", "tau0_s", "gamma0"),
         )
-        _check_positive(self, ("sigma", "adaptation_reference_speed_m_s"), allow_zero=True)
+        check_positive(self, ("sigma", "adaptation_reference_speed_m_s"), allow_zero=True)
 
     @property
     def p1(self) -> float:
@@ -126,8 +126,8 @@ class Limits:
     torque_ramp_nm_s: float = 100_000.0
 
     def __post_init__(self) -> None:
-        _check_positive(self, ("torque_max_nm", "v_min_m_s", "v_max_m_s", "torque_ramp_nm_s"))
-        _check_positive(self, ("guard_torque_nm",), allow_zero=True)
+        check_positive(self, ("torque_max_nm", "v_min_m_s", "v_max_m_s", "torque_ramp_nm_s"))
+        check_positive(self, ("guard_torque_nm",), allow_zero=True)
         if self.v_max_m_s <= self.v_min_m_s:
             raise ValueError(f"Limits: v_max_m_s ({self.v_max_m_s}) must exceed v_min_m_s ({self.v_min_m_s})")
         if self.guard_torque_nm > self.torque_max_nm:

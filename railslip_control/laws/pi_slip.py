@@ -1,0 +1,63 @@
+"""Baseline: PI control of slip, the linear controller the paper argues against (Sec. 1: "linear
+controllers do not guarantee stability if ... the system operates with a negative slope").
+
+    T_z = T_0 + k_p e + k_i ∫ e dt,   e = s_d - s
+
+with anti-windup by conditional integration (the integrator holds while the command is clipped
+and the error would drive it further) and the same velocity band, guard and torque limit as the
+adaptive laws (:class:`~railslip_control.laws.controller.SlipLaw`).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from railslip_control.laws.controller import SATURATED, TRACKING, SlipLaw
+from railslip_control.laws.settings import Limits, check_positive
+from railslip_control.nominal_models import NominalModel, slip
+
+
+@dataclass(frozen=True)
+class PIGains:
+    """kp_nm [N m per unit slip], ki_nm_s [N m/s per unit slip], feedforward_nm T_0 [N m]."""
+
+    kp_nm: float = 2.0e5
+    ki_nm_s: float = 4.0e6
+    feedforward_nm: float = 0.0
+
+    def __post_init__(self) -> None:
+        check_positive(self, ("kp_nm", "ki_nm_s"), allow_zero=True)
+
+
+class SlipPI(SlipLaw):
+    name = "pi_slip"
+    uses_acceleration = False
+
+    def __init__(self, model: NominalModel, gains: PIGains, limits: Limits) -> None:
+        self.gains = gains
+        super().__init__(model, limits)
+
+    def reset(self) -> None:
+        super().reset()
+        self.integral = 0.0
+
+    def step(self, omega_rad_s: float, v_m_s: float, torque_nm: float, s_d: float, dt_s: float,
+             accel_m_s2: float = 0.0, s_d_rate_1_s: float = 0.0) -> float:
+        status = self._guard(omega_rad_s, v_m_s, torque_nm, s_d, dt_s, (accel_m_s2, s_d_rate_1_s))
+        if status is not None:
+            return self._ramp(status, s_d, dt_s)
+        g = self.gains
+        s = slip(omega_rad_s, v_m_s, self.model.wheel_radius_m)
+        e = s_d - s
+        raw = g.feedforward_nm + g.kp_nm * e + g.ki_nm_s * (self.integral + e * dt_s)
+        t_z, saturated = self._clip(raw)
+        if not saturated or (raw > t_z) != (e > 0.0):
+            self.integral += e * dt_s
+        if not math.isfinite(t_z):
+            return self._ramp("invalid_input", s_d, dt_s)
+        self.s, self.s_d, self.error, self.t_nd = s, s_d, -e, t_z
+        self.command_nm = t_z
+        self.status = SATURATED if saturated else TRACKING
+        self._in_band = True
+        return t_z
