@@ -24,6 +24,9 @@ setup(
     license="Apache-2.0",
     entry_points={
         "console_scripts": [
+            "controller = railslip_control.controller_node:main",
+            "simulator = railslip_sim.simulator_node:main",
+            "closed_loop = railslip_sim.ros_experiment:main",
             "offline_experiment = railslip_sim.experiment:main",
         ],
     },

@@ -18,11 +18,14 @@ import yaml
 from railslip_control.adhesion import AdhesionCurve59
 from railslip_control.laws.settings import Gains, Limits
 from railslip_control.laws.theorems import ADAPTIVE_LAWS
+from railslip_control.motor_torque import MOTOR_TYPES, CurrentToTorque
 from railslip_control.nominal_models import NominalModel
 
 CONTROLLER_NODE = "railslip_controller"
 
 _G, _L, _M, _A = Gains(), Limits(), NominalModel(), AdhesionCurve59()
+# The EP07's drive as the simulator models it: one DC traction motor per axle, gear 79:18.
+EP07_MOTOR = CurrentToTorque("linear", torque_constant_nm_a=12.0, gear_ratio=79.0 / 18.0)
 
 
 @dataclass(frozen=True)
@@ -46,6 +49,12 @@ class ParamSpec:
             if value not in self.choices:
                 return f"{self.name} must be one of {', '.join(self.choices)}; got {value!r}"
             return None
+        if isinstance(self.default, bool):
+            return None if isinstance(value, bool) else f"{self.name} must be true or false; got {value!r}"
+        if isinstance(self.default, str):
+            return None if isinstance(value, str) and value else f"{self.name} must be a non-empty string"
+        if isinstance(self.default, int) and not (isinstance(value, int) and not isinstance(value, bool)):
+            return f"{self.name} must be an integer; got {value!r}"
         if isinstance(self.default, tuple):
             if not isinstance(value, (list, tuple)) or len(value) != len(self.default):
                 return f"{self.name} must be a list of {len(self.default)} numbers; got {value!r}"
@@ -114,6 +123,31 @@ CONTROLLER_PARAMETERS: tuple[ParamSpec, ...] = (
     _p("model.resistance_linear_n_s_m", _M.resistance_linear_n_s_m, "N s/m", "a_F0 in F_f0", lo=0.0),
     _p("model.resistance_quadratic_n_s2_m2", _M.resistance_quadratic_n_s2_m2, "N s^2/m^2", "b_F0 in F_f0",
        lo=0.0),
+    # -- the node: inputs, safety, current-to-torque map
+    _p("start_enabled", False, "-", "publish torque from the start (else only after ~/enable true)"),
+    _p("axle_joint", "axle_1", "-", "JointState name of the driven axle in wheel_speed and torque_command",
+       read_only=True),
+    _p("sensor_qos_reliability", "reliable", "-", "QoS reliability of the input subscriptions",
+       read_only=True, choices=("reliable", "best_effort")),
+    _p("sync_tolerance_s", 5e-4, "s", "act on a wheel_speed sample once every input is this close to it",
+       lo=0.0, hi=1.0),
+    _p("stale_after_s", 0.02, "s", "an input older than this (against wheel_speed's stamp) is stale: "
+       "torque ramps down", lo=0.0, lo_open=True, hi=10.0),
+    _p("watchdog_timeout_s", 0.1, "s", "no wheel_speed for this long (wall clock): torque ramps to 0",
+       lo=0.0, lo_open=True, hi=60.0),
+    _p("motor.type", EP07_MOTOR.motor_type, "-", "current-to-torque map (linear: DC/k_t, pmsm: dq torque)",
+       read_only=True, choices=MOTOR_TYPES),
+    _p("motor.torque_constant_nm_a", EP07_MOTOR.torque_constant_nm_a, "N m/A", "k_t at the motor shaft (linear)",
+       lo=0.0, lo_open=True, read_only=True),
+    _p("motor.pole_pairs", EP07_MOTOR.pole_pairs, "-", "p (pmsm)", lo=1, read_only=True),
+    _p("motor.flux_linkage_wb", EP07_MOTOR.flux_linkage_wb, "Wb", "psi (pmsm)", lo=0.0, lo_open=True,
+       read_only=True),
+    _p("motor.inductance_d_h", EP07_MOTOR.inductance_d_h, "H", "L_d (pmsm)", lo=0.0, read_only=True),
+    _p("motor.inductance_q_h", EP07_MOTOR.inductance_q_h, "H", "L_q (pmsm)", lo=0.0, read_only=True),
+    _p("motor.gear_ratio", EP07_MOTOR.gear_ratio, "-", "motor turns per wheel turn", lo=0.0, lo_open=True,
+       read_only=True),
+    _p("motor.gear_efficiency", EP07_MOTOR.gear_efficiency, "-", "torque efficiency of the gear", lo=0.0,
+       lo_open=True, hi=1.0, read_only=True),
 )
 
 SPECS = {spec.name: spec for spec in CONTROLLER_PARAMETERS}
@@ -139,6 +173,7 @@ def validate(values: dict[str, Any]) -> list[str]:
         merged = {**defaults(), **values}
         try:
             build_settings(merged)
+            current_map(merged)
         except ValueError as exc:
             reasons.append(str(exc))
     return reasons
@@ -164,6 +199,15 @@ def build_settings(values: dict[str, Any]) -> tuple[NominalModel, Gains, Limits]
     limits = Limits(**{name: float(v[f"limits.{name}"]) for name in (
         "torque_max_nm", "v_min_m_s", "v_max_m_s", "guard_torque_nm", "torque_ramp_nm_s")})
     return model, gains, limits
+
+
+def current_map(values: dict[str, Any]) -> CurrentToTorque:
+    """The current-to-torque map a full set of parameter values describes."""
+    return CurrentToTorque(
+        motor_type=values["motor.type"], torque_constant_nm_a=float(values["motor.torque_constant_nm_a"]),
+        pole_pairs=int(values["motor.pole_pairs"]), flux_linkage_wb=float(values["motor.flux_linkage_wb"]),
+        inductance_d_h=float(values["motor.inductance_d_h"]), inductance_q_h=float(values["motor.inductance_q_h"]),
+        gear_ratio=float(values["motor.gear_ratio"]), gear_efficiency=float(values["motor.gear_efficiency"]))
 
 
 def make_law(values: dict[str, Any]):
@@ -208,12 +252,16 @@ def markdown_table() -> str:
     rows = ["| name | default | unit | range | meaning |", "|---|---|---|---|---|"]
     for s in CONTROLLER_PARAMETERS:
         if s.choices:
-            rng = "one of the laws"
+            rng = "one of: " + ", ".join(s.choices)
         else:
             lo = "" if s.lo is None else (f"> {s.lo:g}" if s.lo_open else f">= {s.lo:g}")
+            if isinstance(s.default, (bool, str)):
+                lo = ""
             hi = "" if s.hi is None else f"<= {s.hi:g}"
             rng = ", ".join(x for x in (lo, hi) if x) or "any"
         default = list(s.default) if isinstance(s.default, tuple) else s.default
+        if isinstance(default, bool):
+            default = str(default).lower()
         ro = " (read-only)" if s.read_only else ""
         rows.append(f"| `{s.name}` | {default} | {s.unit} | {rng} | {s.description}{ro} |")
     return "\n".join(rows)

@@ -68,8 +68,9 @@ def adhesion_utilisation(t_s, adhesion_force_n, available_force_n, s_d, transien
 
 
 def torque_total_variation(torque_command_nm) -> float:
-    """Σ|ΔT_z| [N m]."""
-    return float(np.sum(np.abs(np.diff(np.asarray(torque_command_nm)))))
+    """Σ|ΔT_z| [N m] over the finite samples (a gap in a recorded command stream is skipped)."""
+    x = np.asarray(torque_command_nm, dtype=float)
+    return float(np.sum(np.abs(np.diff(x[np.isfinite(x)]))))
 
 
 def parameter_ranges(traces: dict[str, np.ndarray]) -> dict[str, tuple[float, float]]:

@@ -12,7 +12,7 @@ import pytest
 
 from cases import REPO
 
-EXECUTABLES = ("offline_experiment",)
+EXECUTABLES = ("controller", "simulator", "closed_loop", "offline_experiment")
 
 
 def _colcon():

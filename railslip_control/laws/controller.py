@@ -75,7 +75,7 @@ class SlipLaw:
 
     def _ramp(self, status: str, s_d: float, dt_s: float) -> float:
         lim = self.limits
-        if status == INVALID_INPUT or not math.isfinite(s_d):
+        if status != BELOW_BAND and status != ABOVE_BAND or not math.isfinite(s_d):
             target = 0.0
         else:
             target = math.copysign(lim.guard_torque_nm, s_d) if s_d != 0.0 else 0.0
@@ -85,6 +85,12 @@ class SlipLaw:
         self.status = status
         self._in_band = False
         return self.command_nm
+
+    def hold(self, status: str, dt_s: float) -> float:
+        """Do not act on this sample: ramp the command to 0 (at torque_ramp_nm_s over dt_s),
+        freeze the adaptation and restart the filters when tracking resumes. For callers that
+        know more than the law does: stale inputs, a watchdog, a disabled drive."""
+        return self._ramp(status, math.nan, dt_s)
 
     def _clip(self, t_z: float) -> tuple[float, bool]:
         t_max = self.limits.torque_max_nm
@@ -115,6 +121,18 @@ class AdaptiveSlipController(SlipLaw):
         self.tracking = self.tracking_cls(model)
         self.loop = self.loop_cls(gains)
         super().__init__(model, limits)
+
+    def retune(self, model: NominalModel, gains: Gains, limits: Limits) -> None:
+        """New settings from the next step on, keeping the state (theta_f, a, filters, command).
+
+        This is how live parameter updates take effect: nothing is reset, so an update does not
+        kick the torque."""
+        filter_y = self.loop.filter_state
+        self.model, self.gains, self.limits = model, gains, limits
+        self.tracking = self.tracking_cls(model)
+        self.loop = self.loop_cls(gains)
+        if math.isfinite(filter_y):
+            self.loop.reset(filter_y)
 
     @property
     def uses_acceleration(self) -> bool:
