@@ -92,6 +92,7 @@ class ControllerNode(Node):
         self.steps = 0
         self.stale_reasons: list[str] = []
         self.watchdog_reason = ""
+        self._watchdog_wall = 0.0
 
         qos = C.control_qos(self.values["sensor_qos_reliability"])
         self.torque_pub = self.create_publisher(JointState, C.TORQUE_COMMAND, C.control_qos())
@@ -203,9 +204,12 @@ class ControllerNode(Node):
         if silent_s <= timeout:
             return
         self.watchdog_reason = f"no {C.WHEEL_SPEED} for {silent_s:.2f} s (> {timeout:g} s): torque ramped to 0"
+        now = time.monotonic()
         if self.law.status != "watchdog":
             self.get_logger().error(self.watchdog_reason)
-        command = self.law.hold("watchdog", WATCHDOG_TICK_S)
+            self._watchdog_wall = self.last_trigger_wall + timeout
+        elapsed, self._watchdog_wall = now - self._watchdog_wall, now  # ramp on wall time, late ticks too
+        command = self.law.hold("watchdog", elapsed)
         stamp = self.last_step_ns if self.last_step_ns is not None else self.get_clock().now().nanoseconds
         self._publish(stamp, command, "watchdog", math.nan)
 

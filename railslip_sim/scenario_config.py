@@ -31,7 +31,7 @@ from typing import Any
 import yaml
 
 from railslip_control.adhesion import AdhesionCurve59
-from railslip_control.parameters import flatten_params
+from railslip_control.parameters import EP07_MOTOR, flatten_params
 from railslip_sim.closed_loop import Scenario, SlipProfile
 from railslip_sim.ep07_bogie import EP07BogieParams, RailChange, SensorModel
 
@@ -60,6 +60,27 @@ SCENARIO_DEFAULTS: dict[str, Any] = {
     "plant.rail_change_s_max": (),
     **{f"plant.{name}": getattr(EP07BogieParams(), name) for name in _PLANT_FLOATS},
     **{f"sensors.{name}": 0.0 for name in _SENSOR_FLOATS},
+}
+
+
+# The simulator node's own parameters (documented in railslip_sim.simulator_node); a scenario file
+# may carry them next to the scenario's.
+NODE_DEFAULTS = {
+    "mode": "lockstep",
+    "real_time_factor": 1.0,
+    "lockstep_timeout_s": 2.0,
+    "exit_when_done": True,
+    "wait_for_ground_truth_subscriber": False,
+    "axle_joint": "axle_1",
+    "sensors.dropout_probability": 0.0,
+    "motor.type": EP07_MOTOR.motor_type,
+    "motor.torque_constant_nm_a": EP07_MOTOR.torque_constant_nm_a,
+    "motor.pole_pairs": EP07_MOTOR.pole_pairs,
+    "motor.flux_linkage_wb": EP07_MOTOR.flux_linkage_wb,
+    "motor.inductance_d_h": EP07_MOTOR.inductance_d_h,
+    "motor.inductance_q_h": EP07_MOTOR.inductance_q_h,
+    "motor.gear_ratio": EP07_MOTOR.gear_ratio,
+    "motor.gear_efficiency": EP07_MOTOR.gear_efficiency,
 }
 
 
@@ -114,7 +135,8 @@ def load_scenario(path: str | Path) -> ScenarioConfig:
     section = doc.get(SIMULATOR_NODE, doc.get(f"/{SIMULATOR_NODE}"))
     if not isinstance(section, dict) or "ros__parameters" not in section:
         raise ValueError(f"{path} has no '{SIMULATOR_NODE}: ros__parameters:' section")
+    values = flatten_params(section["ros__parameters"] or {})
     try:
-        return build_scenario(flatten_params(section["ros__parameters"] or {}))
+        return build_scenario({k: v for k, v in values.items() if k not in NODE_DEFAULTS})
     except ValueError as exc:
         raise ValueError(f"{path}: {exc}") from exc

@@ -17,8 +17,9 @@ mode                       lockstep lockstep: sample k is published, the plant a
 real_time_factor           1.0      realtime: simulated seconds per wall second
 lockstep_timeout_s         2.0      lockstep: warn when no command came for this long (wall)
 exit_when_done             true     stop the node at the end of the scenario
-wait_for_ground_truth_...  false    lockstep: also wait for a ground_truth subscriber before
-                                    the first sample (an evaluator that must see every sample)
+wait_for_ground_truth_...  false    also wait for a ground_truth subscriber before the first
+                                    sample (an evaluator that must see every sample). Both modes
+                                    wait for a subscriber to the sensor topics.
 sensors.dropout_probability 0.0     probability that a vehicle_velocity / motor_current /
                                     vehicle_acceleration sample is not published
 motor.*                             the drive's current-to-torque map (the simulator publishes the
@@ -45,28 +46,10 @@ from geometry_msgs.msg import AccelStamped, TwistStamped, Vector3Stamped
 from sensor_msgs.msg import JointState
 
 from railslip_control.motor_torque import CurrentToTorque
-from railslip_control.parameters import EP07_MOTOR
 from railslip_msgs_py import contract as C
 from railslip_sim.ep07_bogie import EP07Bogie
-from railslip_sim.scenario_config import SCENARIO_DEFAULTS, build_scenario
+from railslip_sim.scenario_config import NODE_DEFAULTS, SCENARIO_DEFAULTS, build_scenario
 
-NODE_DEFAULTS = {
-    "mode": "lockstep",
-    "real_time_factor": 1.0,
-    "lockstep_timeout_s": 2.0,
-    "exit_when_done": True,
-    "wait_for_ground_truth_subscriber": False,
-    "axle_joint": C.DEFAULT_AXLE,
-    "sensors.dropout_probability": 0.0,
-    "motor.type": EP07_MOTOR.motor_type,
-    "motor.torque_constant_nm_a": EP07_MOTOR.torque_constant_nm_a,
-    "motor.pole_pairs": EP07_MOTOR.pole_pairs,
-    "motor.flux_linkage_wb": EP07_MOTOR.flux_linkage_wb,
-    "motor.inductance_d_h": EP07_MOTOR.inductance_d_h,
-    "motor.inductance_q_h": EP07_MOTOR.inductance_q_h,
-    "motor.gear_ratio": EP07_MOTOR.gear_ratio,
-    "motor.gear_efficiency": EP07_MOTOR.gear_efficiency,
-}
 
 
 class SimulatorNode(Node):
@@ -109,6 +92,7 @@ class SimulatorNode(Node):
         self.started = False
         self.done = Future()
         self.commands_received = 0
+        self.started_wall = time.monotonic()
         self.last_command_wall = time.monotonic()
 
         qos = C.control_qos()
@@ -163,7 +147,9 @@ class SimulatorNode(Node):
         return self.k >= self.n_steps or (stop is not None and abs(self.plant.x[1]) < stop)
 
     def finish(self) -> None:
-        self.get_logger().info(f"scenario done: {self.k} steps, {self.commands_received} commands received")
+        wall = time.monotonic() - self.started_wall
+        self.get_logger().info(f"scenario done: {self.k} steps, {self.commands_received} commands received, "
+                               f"{wall:.2f} s wall, {self.k / wall:.0f} steps/s")
         if not self.done.done():
             self.done.set_result(self.k)
 
@@ -197,11 +183,9 @@ class SimulatorNode(Node):
         if self.done.done():
             return
         if not self.started:
-            wanted = [self.wheel_pub, self.velocity_pub, self.current_pub]
-            if self.values["wait_for_ground_truth_subscriber"]:
-                wanted.append(self.truth_pub)
-            if all(pub.get_subscription_count() > 0 for pub in wanted):
+            if self.subscribers_present():
                 self.started = True
+                self.started_wall = time.monotonic()
                 self.awaiting = True
                 self.last_command_wall = time.monotonic()
                 self.publish_sample()
@@ -219,8 +203,20 @@ class SimulatorNode(Node):
             if self.finished():
                 self.finish()
                 return
+        elif not self.subscribers_present():
+            return
+        else:
+            self.started_wall = time.monotonic()
         self.started = True
         self.publish_sample()
+
+    def subscribers_present(self) -> bool:
+        """Both modes start once a controller subscribes to the sensor topics (and, if asked, an
+        evaluator to ground_truth)."""
+        wanted = [self.wheel_pub, self.velocity_pub, self.current_pub]
+        if self.values["wait_for_ground_truth_subscriber"]:
+            wanted.append(self.truth_pub)
+        return all(pub.get_subscription_count() > 0 for pub in wanted)
 
 
 def main(args: list[str] | None = None) -> int:

@@ -1,0 +1,141 @@
+"""Real ROS 2 for the end-to-end tests: node processes started as users start them, and an rclpy
+node in the test process that plays the vehicle-bus gateway (publishes the sensor topics by the
+contract, listens to the controller's outputs). Each harness has its own ROS domain, on
+localhost only."""
+
+from __future__ import annotations
+
+import os
+import random
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import AccelStamped, TwistStamped, Vector3Stamped
+from rcl_interfaces.msg import Parameter as ParameterMsg
+from rcl_interfaces.srv import GetParameters, SetParameters
+from rclpy.parameter import Parameter
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
+from std_srvs.srv import SetBool
+
+from cases import REPO
+from railslip_msgs_py import contract as C
+
+LISTEN = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10000, reliability=ReliabilityPolicy.RELIABLE)
+
+
+class RosHarness:
+    def __init__(self, log_dir: Path, ground_truth: bool = False) -> None:
+        self.log_dir = log_dir
+        self.domain_id = random.randint(1, 101)
+        os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+        os.environ["ROS_DOMAIN_ID"] = str(self.domain_id)
+        rclpy.init(domain_id=self.domain_id)
+        self.node = rclpy.create_node("test_gateway")
+        self.procs: list[subprocess.Popen] = []
+        self.commands: list[tuple[float, int, float]] = []  # (wall time, stamp_ns, torque)
+        self.states: list[dict] = []
+        self.truth: list[tuple[int, dict]] = []
+        self.diagnostics: list = []
+        n = self.node
+        qos = C.control_qos()
+        self.wheel = n.create_publisher(JointState, C.WHEEL_SPEED, qos)
+        self.velocity = n.create_publisher(TwistStamped, C.VEHICLE_VELOCITY, qos)
+        self.accel = n.create_publisher(AccelStamped, C.VEHICLE_ACCELERATION, qos)
+        self.current = n.create_publisher(Vector3Stamped, C.MOTOR_CURRENT, qos)
+        n.create_subscription(JointState, C.TORQUE_COMMAND, lambda m: self.commands.append(
+            (time.monotonic(), C.stamp_ns(m), C.torque_command_from_msg(m).value)), LISTEN)
+        n.create_subscription(JointState, C.CONTROLLER_STATE, lambda m: self.states.append(
+            {"stamp_ns": C.stamp_ns(m), **C.named_vector_from_msg(m)}), LISTEN)
+        if ground_truth:
+            n.create_subscription(JointState, C.GROUND_TRUTH, lambda m: self.truth.append(
+                (C.stamp_ns(m), C.named_vector_from_msg(m))), LISTEN)
+        n.create_subscription(DiagnosticArray, C.DIAGNOSTICS, lambda m: self.diagnostics.extend(m.status), 100)
+
+    # -- processes --------------------------------------------------------------------------
+    def start(self, module: str, params_file: Path, *overrides: str) -> subprocess.Popen:
+        cmd = [sys.executable, "-m", module, "--ros-args", "--params-file", str(params_file)]
+        for item in overrides:
+            cmd += ["-p", item]
+        env = dict(os.environ, PYTHONPATH=str(REPO), PYTHONUNBUFFERED="1")
+        log = open(self.log_dir / f"{module.rsplit('.', 1)[-1]}_{len(self.procs)}.log", "w")
+        proc = subprocess.Popen(cmd, env=env, stdout=log, stderr=subprocess.STDOUT)
+        proc.log_path = log.name
+        self.procs.append(proc)
+        return proc
+
+    def log(self, proc) -> str:
+        return Path(proc.log_path).read_text()
+
+    def wait_for_controller(self, timeout_s: float = 30.0) -> None:
+        self.spin_until(lambda: self.node.count_subscribers(C.WHEEL_SPEED) > 0
+                        and self.node.count_publishers(C.TORQUE_COMMAND) > 0, timeout_s, "controller up")
+        self.spin_until(lambda: self.wheel.get_subscription_count() > 0
+                        and self.current.get_subscription_count() > 0
+                        and self.velocity.get_subscription_count() > 0, timeout_s, "controller matched")
+
+    # -- spinning ---------------------------------------------------------------------------
+    def spin_for(self, seconds: float) -> None:
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            rclpy.spin_once(self.node, timeout_sec=0.005)
+
+    def spin_until(self, condition, timeout_s: float, what: str) -> None:
+        end = time.monotonic() + timeout_s
+        while not condition():
+            if time.monotonic() > end:
+                logs = "\n".join(f"--- {p.args[2]}\n{self.log(p)[-2000:]}" for p in self.procs)
+                raise AssertionError(f"timed out waiting for {what}\n{logs}")
+            rclpy.spin_once(self.node, timeout_sec=0.005)
+
+    # -- the gateway ------------------------------------------------------------------------
+    def publish_sample(self, t_ns: int, omega: float = 17.6, v: float = 10.0, i_q: float = 760.0,
+                       accel: float = 3.0, skip: tuple[str, ...] = ()) -> None:
+        if C.VEHICLE_VELOCITY not in skip:
+            self.velocity.publish(C.vehicle_velocity_msg(t_ns, v))
+        if C.MOTOR_CURRENT not in skip:
+            self.current.publish(C.motor_current_msg(t_ns, i_q))
+        if C.VEHICLE_ACCELERATION not in skip:
+            self.accel.publish(C.vehicle_acceleration_msg(t_ns, accel))
+        if C.WHEEL_SPEED not in skip:
+            self.wheel.publish(C.wheel_speed_msg(t_ns, {C.DEFAULT_AXLE: omega}))
+
+    # -- services ---------------------------------------------------------------------------
+    def _call(self, srv_type, name: str, request, timeout_s: float = 10.0):
+        client = self.node.create_client(srv_type, name)
+        self.spin_until(lambda: client.service_is_ready(), timeout_s, f"service {name}")
+        future = client.call_async(request)
+        self.spin_until(future.done, timeout_s, f"reply of {name}")
+        self.node.destroy_client(client)
+        return future.result()
+
+    def set_parameters(self, values: dict):
+        request = SetParameters.Request()
+        request.parameters = [Parameter(k, value=v).to_parameter_msg() for k, v in values.items()]
+        return self._call(SetParameters, "/railslip_controller/set_parameters", request).results
+
+    def get_parameter(self, name: str):
+        request = GetParameters.Request(names=[name])
+        value = self._call(GetParameters, "/railslip_controller/get_parameters", request).values[0]
+        return Parameter.from_parameter_msg(ParameterMsg(name=name, value=value)).value
+
+    def enable(self, on: bool = True):
+        return self._call(SetBool, "/railslip_controller/enable", SetBool.Request(data=on))
+
+    # -- teardown ---------------------------------------------------------------------------
+    def close(self) -> None:
+        for proc in self.procs:
+            if proc.poll() is None:
+                proc.send_signal(signal.SIGINT)
+                try:
+                    proc.wait(5)
+                except subprocess.TimeoutExpired:
+                    proc.kill()
+                    proc.wait()
+        self.node.destroy_node()
+        rclpy.try_shutdown()
