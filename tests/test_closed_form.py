@@ -139,3 +139,14 @@ def test_plant_rk4_matches_closed_form_torque_lag():
     for _ in range(300):
         plant.step(t0 + 1000.0, 1e-3)
     assert plant.x[2] == pytest.approx(t0 + 1000.0 * (1 - math.exp(-1.0)), rel=1e-9)
+
+
+def test_rail_change_switches_the_curve_at_its_time():
+    from railslip_control.adhesion import AdhesionCurve59
+    from railslip_sim.ep07_bogie import RailChange
+
+    wet = AdhesionCurve59(0.2, 0.08, 2.0)
+    params = EP07BogieParams(rail_changes=(RailChange(2.5, wet),))
+    assert params.curve_at(2.499) == params.adhesion and params.curve_at(2.5) == wet
+    with pytest.raises(ValueError, match="time order"):
+        EP07BogieParams(rail_changes=(RailChange(3.0, wet), RailChange(1.0, wet)))

@@ -146,8 +146,15 @@ def test_parameter_validation_names_the_problem(tmp_path):
 
 
 def test_every_config_file_loads():
-    for path in sorted(CONFIG.glob("ep07_*.yaml")):
-        if "sec3" in path.name:
-            continue
-        law = make_law(load_params_file(path))
-        assert path.name == f"ep07_{law.name}.yaml"
+    from railslip_sim.scenario_config import load_scenario
+
+    controllers = scenarios = 0
+    for path in sorted(CONFIG.glob("*.yaml")):
+        if "railslip_controller:" in path.read_text():
+            law = make_law(load_params_file(path))
+            assert path.name == f"ep07_{law.name}.yaml"
+            controllers += 1
+        else:
+            load_scenario(path)
+            scenarios += 1
+    assert controllers == 8 and scenarios >= 4
