@@ -28,6 +28,10 @@ setup(
             "simulator = railslip_sim.simulator_node:main",
             "closed_loop = railslip_sim.ros_experiment:main",
             "offline_experiment = railslip_sim.experiment:main",
+            "recorder = railslip_msgs_py.recorder_node:main",
+            "play = railslip_sim.bag_player_node:main",
+            "evaluate = railslip_sim.bag_tools:evaluate_main",
+            "rerun = railslip_sim.bag_tools:rerun_main",
         ],
     },
 )

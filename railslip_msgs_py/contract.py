@@ -25,32 +25,10 @@ from geometry_msgs.msg import AccelStamped, TwistStamped, Vector3Stamped
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 
-# -- topic names (relative) ------------------------------------------------------------------
-WHEEL_SPEED = "wheel_speed"  # sensor_msgs/JointState, velocity [rad/s] per driven axle
-VEHICLE_VELOCITY = "vehicle_velocity"  # geometry_msgs/TwistStamped, twist.linear.x [m/s]
-VEHICLE_ACCELERATION = "vehicle_acceleration"  # geometry_msgs/AccelStamped, accel.linear.x [m/s^2]
-MOTOR_CURRENT = "motor_current"  # geometry_msgs/Vector3Stamped, x = i_d [A], y = i_q [A]
-DESIRED_SLIP = "desired_slip"  # geometry_msgs/Vector3Stamped, x = s_d [-], y = ds_d/dt [1/s]
-TORQUE_COMMAND = "torque_command"  # sensor_msgs/JointState, effort [N m] per driven axle
-CONTROLLER_STATE = "controller_state"  # sensor_msgs/JointState named vector, CONTROLLER_STATE_FIELDS
-GROUND_TRUTH = "ground_truth"  # sensor_msgs/JointState named vector, GROUND_TRUTH_FIELDS
-CLOCK = "/clock"  # rosgraph_msgs/Clock (simulator, lockstep and real time)
-DIAGNOSTICS = "/diagnostics"  # diagnostic_msgs/DiagnosticArray
-
-DEFAULT_AXLE = "axle_1"
-BASE_FRAME = "base_link"
-
-CONTROLLER_STATE_FIELDS = (
-    "slip", "desired_slip", "tracking_error", "t_nd_nm", "torque_error_nm", "filter_state_nm",
-    "c_mu", "c_f1", "c_f2", "a_1", "a_2", "torque_nm", "torque_command_nm", "status_code",
-)
-GROUND_TRUTH_FIELDS = (
-    "slip", "mu", "adhesion_force_n", "available_force_n", "normal_force_n", "velocity_m_s",
-    "wheel_speed_rad_s", "torque_nm", "distance_m",
-)
-# status_code in controller_state
-STATUS_CODES = {"disabled": 0, "tracking": 1, "saturated": 2, "below_band": 3, "above_band": 4,
-                "invalid_input": 5, "stale_input": 6, "watchdog": 7}
+from railslip_msgs_py.names import (  # noqa: F401  (re-exported: the contract's names)
+    BASE_FRAME, CLOCK, CONTROLLER_STATE, CONTROLLER_STATE_FIELDS, DEFAULT_AXLE, DESIRED_SLIP,
+    DIAGNOSTICS, GROUND_TRUTH, GROUND_TRUTH_FIELDS, MOTOR_CURRENT, STATUS_CODES, TORQUE_COMMAND,
+    VEHICLE_ACCELERATION, VEHICLE_VELOCITY, WHEEL_SPEED)
 
 # -- QoS --------------------------------------------------------------------------------------
 CONTROL_DEPTH = 10

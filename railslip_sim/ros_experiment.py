@@ -86,12 +86,16 @@ class Monitor:
         self.node.create_subscription(Vector3Stamped, C.DESIRED_SLIP, lambda m: a.add_desired_slip(
             C.stamp_ns(m), C.desired_slip_from_msg(m).value), qos)
 
-    def wait_for_controller(self, proc: subprocess.Popen, timeout_s: float) -> None:
-        """Until the controller's outputs are discovered, so that no early sample is missed."""
+    def wait_for_controller(self, proc: subprocess.Popen, timeout_s: float, listeners: int = 1) -> None:
+        """Until the controller's outputs are discovered and have ``listeners`` subscribers (this
+        monitor, the recorder), so that no early sample is missed."""
         from railslip_msgs_py import contract as C
 
+        n = self.node
         end = time.monotonic() + timeout_s
-        while not (self.node.count_publishers(C.TORQUE_COMMAND) and self.node.count_publishers(C.CONTROLLER_STATE)):
+        while not (n.count_publishers(C.TORQUE_COMMAND) and n.count_publishers(C.CONTROLLER_STATE)
+                   and n.count_subscribers(C.TORQUE_COMMAND) >= listeners
+                   and n.count_subscribers(C.CONTROLLER_STATE) >= listeners):
             if proc.poll() is not None:
                 raise RuntimeError(f"the controller exited at start (code {proc.returncode})")
             if time.monotonic() > end:
@@ -121,8 +125,9 @@ def stop(proc: subprocess.Popen, timeout_s: float = 5.0) -> int:
 
 def run_ros(scenario_path: Path, controller_path: Path, run_dir: Path, mode: str = "lockstep",
             domain_id: int | None = None, timeout_s: float = 900.0, progress=None,
-            controller_overrides: tuple[str, ...] = ()):
-    """Run the closed loop over DDS; node logs go to run_dir. Returns (traces, metrics)."""
+            controller_overrides: tuple[str, ...] = (), record: bool = True):
+    """Run the closed loop over DDS; node logs go to run_dir, the bag (if ``record``) to
+    run_dir/bag. Returns (traces, metrics)."""
     cfg = load_scenario(scenario_path)
     load_params_file(controller_path)  # fail here, clearly, before starting anything
     domain_id = random.randint(20, 99) if domain_id is None else domain_id
@@ -133,15 +138,25 @@ def run_ros(scenario_path: Path, controller_path: Path, run_dir: Path, mode: str
     monitor = Monitor()
     procs = []
     try:
-        with open(run_dir / "controller.log", "w") as ctl_log, open(run_dir / "simulator.log", "w") as sim_log:
+        with open(run_dir / "controller.log", "w") as ctl_log, open(run_dir / "simulator.log", "w") as sim_log, \
+                open(run_dir / "recorder.log", "w") as rec_log:
+            listeners = 1
+            if record:
+                recorder = subprocess.Popen(
+                    [sys.executable, "-m", "railslip_msgs_py.recorder_node", "--ros-args", "-p",
+                     f"output:={run_dir / 'bag'}"], env=env, stdout=rec_log, stderr=subprocess.STDOUT)
+                procs.append(recorder)
+                listeners = 2
             controller = subprocess.Popen(node_command(
                 "railslip_control.controller_node", controller_path, "start_enabled:=true", "use_sim_time:=true",
                 *controller_overrides), env=env, stdout=ctl_log, stderr=subprocess.STDOUT)
             procs.append(controller)
-            monitor.wait_for_controller(controller, timeout_s=60.0)
+            monitor.wait_for_controller(controller, timeout_s=60.0, listeners=listeners)
             simulator = subprocess.Popen(node_command(
                 "railslip_sim.simulator_node", scenario_path, f"mode:={mode}",
-                "wait_for_ground_truth_subscriber:=true"), env=env, stdout=sim_log, stderr=subprocess.STDOUT)
+                f"wait_for_subscribers:={listeners}", f"wait_for_ground_truth_subscribers:={listeners}",
+                f"wait_for_clock_subscribers:={listeners}"),
+                env=env, stdout=sim_log, stderr=subprocess.STDOUT)
             procs.append(simulator)
             started = time.monotonic()
             while simulator.poll() is None:
@@ -160,7 +175,7 @@ def run_ros(scenario_path: Path, controller_path: Path, run_dir: Path, mode: str
             if progress is not None:
                 progress(1.0)
     finally:
-        for proc in procs:
+        for proc in reversed(procs):  # simulator, controller, then the recorder: it sees the last messages
             stop(proc)
         monitor.close()
     traces = monitor.assembler.traces()

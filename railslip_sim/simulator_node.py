@@ -17,9 +17,11 @@ mode                       lockstep lockstep: sample k is published, the plant a
 real_time_factor           1.0      realtime: simulated seconds per wall second
 lockstep_timeout_s         2.0      lockstep: warn when no command came for this long (wall)
 exit_when_done             true     stop the node at the end of the scenario
-wait_for_ground_truth_...  false    also wait for a ground_truth subscriber before the first
-                                    sample (an evaluator that must see every sample). Both modes
-                                    wait for a subscriber to the sensor topics.
+wait_for_subscribers       1        start once each sensor topic has this many subscribers (the
+                                    controller; 2 with a recorder)
+wait_for_ground_truth_...  0        ... and ground_truth this many (evaluator, recorder), so
+                                    that they see every sample
+wait_for_clock_subscribers 0        ... and /clock this many (use_sim_time nodes, recorder)
 sensors.dropout_probability 0.0     probability that a vehicle_velocity / motor_current /
                                     vehicle_acceleration sample is not published
 motor.*                             the drive's current-to-torque map (the simulator publishes the
@@ -213,10 +215,11 @@ class SimulatorNode(Node):
     def subscribers_present(self) -> bool:
         """Both modes start once a controller subscribes to the sensor topics (and, if asked, an
         evaluator to ground_truth)."""
-        wanted = [self.wheel_pub, self.velocity_pub, self.current_pub]
-        if self.values["wait_for_ground_truth_subscriber"]:
-            wanted.append(self.truth_pub)
-        return all(pub.get_subscription_count() > 0 for pub in wanted)
+        sensors = (self.wheel_pub, self.velocity_pub, self.current_pub, self.slip_pub)
+        need = int(self.values["wait_for_subscribers"])
+        return (all(pub.get_subscription_count() >= need for pub in sensors)
+                and self.truth_pub.get_subscription_count() >= int(self.values["wait_for_ground_truth_subscribers"])
+                and self.clock_pub.get_subscription_count() >= int(self.values["wait_for_clock_subscribers"]))
 
 
 def main(args: list[str] | None = None) -> int:

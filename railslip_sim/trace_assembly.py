@@ -13,7 +13,7 @@ import math
 
 import numpy as np
 
-from railslip_msgs_py.contract import CONTROLLER_STATE_FIELDS, GROUND_TRUTH_FIELDS
+from railslip_msgs_py.names import CONTROLLER_STATE_FIELDS, GROUND_TRUTH_FIELDS
 
 # trace name <- (stream, field)
 _FROM_TRUTH = {

@@ -5,6 +5,7 @@ localhost only."""
 
 from __future__ import annotations
 
+import itertools
 import os
 import random
 import signal
@@ -26,13 +27,21 @@ from std_srvs.srv import SetBool
 from cases import REPO
 from railslip_msgs_py import contract as C
 
+_DOMAINS = itertools.count(random.randint(1, 40))
+
+
+def next_domain_id() -> int:
+    """A ROS domain no earlier test of this session used (1..101, the safe range on Linux)."""
+    return 1 + (next(_DOMAINS) - 1) % 101
+
+
 LISTEN = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10000, reliability=ReliabilityPolicy.RELIABLE)
 
 
 class RosHarness:
     def __init__(self, log_dir: Path, ground_truth: bool = False) -> None:
         self.log_dir = log_dir
-        self.domain_id = random.randint(1, 101)
+        self.domain_id = next_domain_id()
         os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
         os.environ["ROS_DOMAIN_ID"] = str(self.domain_id)
         rclpy.init(domain_id=self.domain_id)

@@ -89,7 +89,8 @@ def test_input_monitor_rules():
 
 def test_no_rclpy_below_the_nodes():
     """Laws and plants are pure: only *_node.py, the DDS launcher, the contract import rclpy."""
-    allowed = {"controller_node.py", "simulator_node.py", "ros_experiment.py", "contract.py"}
+    allowed = {"controller_node.py", "simulator_node.py", "ros_experiment.py", "contract.py", "recorder_node.py",
+               "bag_player_node.py", "bag_tools.py"}
     for package in ("railslip_control", "railslip_sim", "railslip_msgs_py"):
         for path in (REPO / package).rglob("*.py"):
             if path.name in allowed:

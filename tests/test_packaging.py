@@ -12,7 +12,8 @@ import pytest
 
 from cases import REPO
 
-EXECUTABLES = ("controller", "simulator", "closed_loop", "offline_experiment")
+EXECUTABLES = ("controller", "simulator", "closed_loop", "offline_experiment", "recorder", "play", "evaluate",
+               "rerun")
 
 
 def _colcon():

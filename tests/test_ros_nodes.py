@@ -13,7 +13,7 @@ import yaml
 from cases import CONFIG, run_case
 from railslip_msgs_py import contract as C
 from railslip_sim.ros_experiment import run_ros
-from ros_harness import RosHarness
+from ros_harness import RosHarness, next_domain_id
 
 PERIOD_NS = 1_000_000
 CODES = C.STATUS_CODES
@@ -38,7 +38,8 @@ def test_lockstep_over_dds_reproduces_the_offline_loop(tmp_path):
     """Sec. 3, Theorem 3, two processes over DDS in lockstep: the traces equal the offline loop's
     (tolerance 1e-9 on slip, 1e-6 N m on torque: the only difference allowed is the current ->
     torque round trip) and so do the metrics."""
-    traces, metrics = run_ros(CONFIG / "ep07_sec3.yaml", CONFIG / "ep07_theorem3.yaml", tmp_path / "run")
+    traces, metrics = run_ros(CONFIG / "ep07_sec3.yaml", CONFIG / "ep07_theorem3.yaml", tmp_path / "run",
+                              domain_id=next_domain_id())
     offline, offline_metrics, _ = run_case("theorem3")
     assert traces["t_s"].size == offline["t_s"].size == 5000
     np.testing.assert_allclose(traces["slip"], offline["slip"], rtol=0, atol=1e-9)
@@ -51,11 +52,12 @@ def test_lockstep_over_dds_reproduces_the_offline_loop(tmp_path):
 
 def test_realtime_mode_with_sim_time_tracks(tmp_path):
     """Wall-clock mode: the simulator's timer paces the plant, the controller runs on /clock.
-    At real_time_factor 0.25 (250 control steps per wall second): what a Python controller node
-    sustains here against the simulator (see the README's benchmark); at 0.5 the answers come
-    too late and the slip is lost."""
-    scenario = short_scenario(tmp_path, 1.5, real_time_factor=0.25)
-    traces, metrics = run_ros(scenario, CONFIG / "ep07_theorem6.yaml", tmp_path / "run", mode="realtime")
+    At real_time_factor 0.2 (200 control steps per wall second, no recorder): what a Python
+    controller node sustains here against the simulator with margin (see the README's
+    benchmark); at 0.5 the answers come too late and the slip is lost."""
+    scenario = short_scenario(tmp_path, 1.5, real_time_factor=0.2)
+    traces, metrics = run_ros(scenario, CONFIG / "ep07_theorem6.yaml", tmp_path / "run", mode="realtime",
+                              record=False, domain_id=next_domain_id())
     assert traces["t_s"].size == 1500
     assert metrics.rms_slip_error <= 0.003 and metrics.adhesion_utilisation >= 0.99
 
