@@ -32,6 +32,7 @@ setup(
             "play = railslip_sim.bag_player_node:main",
             "evaluate = railslip_sim.bag_tools:evaluate_main",
             "rerun = railslip_sim.bag_tools:rerun_main",
+            "fit_adhesion = railslip_sim.fit_adhesion:main",
         ],
     },
 )

@@ -20,6 +20,7 @@ from railslip_control.laws.settings import Gains, Limits
 from railslip_control.laws.theorems import ADAPTIVE_LAWS
 from railslip_control.motor_torque import MOTOR_TYPES, CurrentToTorque
 from railslip_control.nominal_models import NominalModel
+from railslip_control.tsk_adhesion import TSKAdhesionModel
 
 CONTROLLER_NODE = "railslip_controller"
 
@@ -42,6 +43,7 @@ class ParamSpec:
     lo_open: bool = False
     read_only: bool = False
     choices: tuple[str, ...] = ()
+    variable_length: bool = False  # arrays: any length >= 1 instead of the default's
 
     def validate(self, value: Any) -> str | None:
         """Return why ``value`` is not acceptable, or None."""
@@ -56,7 +58,10 @@ class ParamSpec:
         if isinstance(self.default, int) and not (isinstance(value, int) and not isinstance(value, bool)):
             return f"{self.name} must be an integer; got {value!r}"
         if isinstance(self.default, tuple):
-            if not isinstance(value, (list, tuple)) or len(value) != len(self.default):
+            if self.variable_length:
+                if not isinstance(value, (list, tuple)) or len(value) == 0:
+                    return f"{self.name} must be a non-empty list of numbers; got {value!r}"
+            elif not isinstance(value, (list, tuple)) or len(value) != len(self.default):
                 return f"{self.name} must be a list of {len(self.default)} numbers; got {value!r}"
             items = list(value)
         else:
@@ -73,8 +78,10 @@ class ParamSpec:
         return None
 
 
-def _p(name, default, unit, description, lo=None, hi=None, lo_open=False, read_only=False, choices=()):
-    return ParamSpec(name, default, unit, description, lo, hi, lo_open, read_only, tuple(choices))
+def _p(name, default, unit, description, lo=None, hi=None, lo_open=False, read_only=False, choices=(),
+       variable_length=False):
+    return ParamSpec(name, default, unit, description, lo, hi, lo_open, read_only, tuple(choices),
+                     variable_length)
 
 
 CONTROLLER_PARAMETERS: tuple[ParamSpec, ...] = (
@@ -115,9 +122,18 @@ CONTROLLER_PARAMETERS: tuple[ParamSpec, ...] = (
     _p("model.wheel_inertia_kg_m2", _M.wheel_inertia_kg_m2, "kg m^2", "nominal J", lo=0.0, lo_open=True),
     _p("model.mass_kg", _M.mass_kg, "kg", "nominal M (mass on the driven axle)", lo=0.0, lo_open=True),
     _p("model.normal_force_n", 0.0, "N", "nominal N_0; 0 means M g", lo=0.0),
+    _p("model.adhesion.type", "eq59", "-", "nominal mu_0: the curve (59) or a trained TSK model (9)-(12)",
+       choices=("eq59", "tsk")),
     _p("model.adhesion.mu_max", _A.mu_max, "-", "nominal mu_max of (59)", lo=0.0, lo_open=True, hi=1.0),
     _p("model.adhesion.s_max", _A.s_max, "-", "nominal s_max of (59)", lo=0.0, lo_open=True, hi=1.0),
     _p("model.adhesion.kappa", _A.kappa, "-", "kappa of (59)", lo=0.0, lo_open=True, hi=10.0),
+    _p("model.adhesion.tsk.c", (0.12,), "-", "TSK rule centres c_j of (10) (type tsk; `fit_adhesion` writes them)",
+       variable_length=True),
+    _p("model.adhesion.tsk.a", (0.1,), "-", "TSK rule widths a_j of (10)", lo=0.0, lo_open=True, variable_length=True),
+    _p("model.adhesion.tsk.b", (2.0,), "-", "TSK rule exponents b_j of (10)", lo=0.0, lo_open=True,
+       variable_length=True),
+    _p("model.adhesion.tsk.p1", (0.0,), "-", "TSK consequent slopes p_1j of (9)", variable_length=True),
+    _p("model.adhesion.tsk.p0", (0.4,), "-", "TSK consequent offsets p_0j of (9)", variable_length=True),
     _p("model.friction_coeff_nm_s_rad", _M.friction_coeff_nm_s_rad, "N m s/rad", "b_T0 in T_f0 = b_T0 omega",
        lo=0.0),
     _p("model.resistance_linear_n_s_m", _M.resistance_linear_n_s_m, "N s/m", "a_F0 in F_f0", lo=0.0),
@@ -182,13 +198,17 @@ def validate(values: dict[str, Any]) -> list[str]:
 def build_settings(values: dict[str, Any]) -> tuple[NominalModel, Gains, Limits]:
     """The model, gains and limits a full set of parameter values describes."""
     v = values
+    if v["model.adhesion.type"] == "tsk":
+        adhesion = TSKAdhesionModel(*(v[f"model.adhesion.tsk.{k}"] for k in ("c", "a", "b", "p1", "p0")))
+    else:
+        adhesion = AdhesionCurve59(float(v["model.adhesion.mu_max"]), float(v["model.adhesion.s_max"]),
+                                   float(v["model.adhesion.kappa"]))
     model = NominalModel(
         wheel_radius_m=float(v["model.wheel_radius_m"]),
         wheel_inertia_kg_m2=float(v["model.wheel_inertia_kg_m2"]),
         mass_kg=float(v["model.mass_kg"]),
         normal_force_n=float(v["model.normal_force_n"]) or None,
-        adhesion=AdhesionCurve59(float(v["model.adhesion.mu_max"]), float(v["model.adhesion.s_max"]),
-                                 float(v["model.adhesion.kappa"])),
+        adhesion=adhesion,
         friction_coeff_nm_s_rad=float(v["model.friction_coeff_nm_s_rad"]),
         resistance_linear_n_s_m=float(v["model.resistance_linear_n_s_m"]),
         resistance_quadratic_n_s2_m2=float(v["model.resistance_quadratic_n_s2_m2"]),
@@ -227,10 +247,7 @@ def flatten_params(tree: dict[str, Any], prefix: str = "") -> dict[str, Any]:
     return flat
 
 
-def load_params_file(path: str | Path, node: str = CONTROLLER_NODE) -> dict[str, Any]:
-    """Read a ROS 2 parameter file (``node: {ros__parameters: {...}}``, nested groups allowed),
-    validate the node's parameters and return the full set (defaults filled in)."""
-    path = Path(path)
+def _read_section(path: Path, node: str) -> dict[str, Any]:
     try:
         doc = yaml.safe_load(path.read_text())
     except OSError as exc:
@@ -240,10 +257,19 @@ def load_params_file(path: str | Path, node: str = CONTROLLER_NODE) -> dict[str,
     section = (doc or {}).get(node, (doc or {}).get(f"/{node}"))
     if not isinstance(section, dict) or "ros__parameters" not in section:
         raise ValueError(f"{path} has no '{node}: ros__parameters:' section")
-    values = flatten_params(section["ros__parameters"] or {})
+    return flatten_params(section["ros__parameters"] or {})
+
+
+def load_params_file(*paths: str | Path, node: str = CONTROLLER_NODE) -> dict[str, Any]:
+    """Read one or more ROS 2 parameter files (``node: {ros__parameters: {...}}``, nested groups
+    allowed; later files override earlier ones, as repeated ``--params-file`` do), validate the
+    node's parameters and return the full set (defaults filled in)."""
+    values: dict[str, Any] = {}
+    for path in paths:
+        values.update(_read_section(Path(path), node))
     reasons = validate(values)
     if reasons:
-        raise ValueError(f"{path}: " + "; ".join(reasons))
+        raise ValueError(f"{', '.join(str(p) for p in paths)}: " + "; ".join(reasons))
     return {**defaults(), **values}
 
 
@@ -260,6 +286,8 @@ def markdown_table() -> str:
             hi = "" if s.hi is None else f"<= {s.hi:g}"
             rng = ", ".join(x for x in (lo, hi) if x) or "any"
         default = list(s.default) if isinstance(s.default, tuple) else s.default
+        if s.variable_length:
+            rng = (rng + ", " if rng != "any" else "") + "any length"
         if isinstance(default, bool):
             default = str(default).lower()
         ro = " (read-only)" if s.read_only else ""

@@ -162,6 +162,44 @@ def rerun(path: str | Path, values: dict, out: str | Path | None = None) -> dict
             "truncated": contents.truncated}
 
 
+def write_run_bag(traces: dict[str, np.ndarray], path: str | Path, motor, axle: str = N.DEFAULT_AXLE,
+                  measured: dict[str, np.ndarray] | None = None) -> Path:
+    """Write an offline closed-loop run as a bag with the contract's topics, as the simulator and
+    controller nodes would have published them (log time = stamp). ``measured`` may give the
+    sensor readings (wheel_speed_rad_s, velocity_m_s, accel_m_s2) when they differ from the truth."""
+    from rclpy.serialization import serialize_message
+
+    from railslip_msgs_py import contract as C
+    from railslip_msgs_py.bag import BagWriter
+
+    measured = measured or {}
+    writer = BagWriter(path)
+    types = {N.WHEEL_SPEED: "sensor_msgs/msg/JointState", N.VEHICLE_VELOCITY: "geometry_msgs/msg/TwistStamped",
+             N.MOTOR_CURRENT: "geometry_msgs/msg/Vector3Stamped", N.DESIRED_SLIP: "geometry_msgs/msg/Vector3Stamped",
+             N.GROUND_TRUTH: "sensor_msgs/msg/JointState", N.TORQUE_COMMAND: "sensor_msgs/msg/JointState"}
+    for topic, type_name in types.items():
+        writer.add_topic("/" + topic, type_name, [])
+    wheel = measured.get("wheel_speed_rad_s", traces["wheel_speed_rad_s"])
+    velocity = measured.get("velocity_m_s", traces["velocity_m_s"])
+    nan = np.full(traces["t_s"].size, np.nan)
+    for k, t_s in enumerate(traces["t_s"]):
+        t = int(round(t_s * 1e9))
+        i_q, i_d = motor.current_a(float(traces["torque_nm"][k]))
+        truth = [traces.get(f, nan)[k] for f in ("slip", "mu", "adhesion_force_n", "available_force_n",
+                                                  "normal_force_n", "velocity_m_s", "wheel_speed_rad_s",
+                                                  "torque_nm", "distance_m")]
+        for topic, msg in (
+                (N.VEHICLE_VELOCITY, C.vehicle_velocity_msg(t, float(velocity[k]))),
+                (N.MOTOR_CURRENT, C.motor_current_msg(t, i_q, i_d)),
+                (N.DESIRED_SLIP, C.desired_slip_msg(t, float(traces["s_d"][k]))),
+                (N.GROUND_TRUTH, C.named_vector_msg(t, N.GROUND_TRUTH_FIELDS, truth)),
+                (N.WHEEL_SPEED, C.wheel_speed_msg(t, {axle: float(wheel[k])})),
+                (N.TORQUE_COMMAND, C.torque_command_msg(t, float(traces["torque_command_nm"][k]), axle))):
+            writer.write("/" + topic, t, serialize_message(msg))
+    writer.close()
+    return Path(path)
+
+
 def _to_ros(decoded, cls):
     """A decoded (mcap_ros2) message as the rclpy message class, field by field."""
     out = cls()

@@ -25,13 +25,13 @@ from railslip_sim.ep07_bogie import EP07Bogie
 from railslip_sim.metrics import run_metrics
 from railslip_sim.scenario_config import load_scenario
 
-def run_files(scenario_path: Path, controller_path: Path, progress=None):
-    """Run the closed loop the two files describe; return (traces, metrics, scenario config, law)."""
+def run_files(scenario_path: Path, controller_paths: list[Path], progress=None):
+    """Run the closed loop the files describe; return (traces, metrics, scenario config, law)."""
     cfg = load_scenario(scenario_path)
-    values = load_params_file(controller_path)
+    values = load_params_file(*controller_paths)
     if abs(values["control_period_s"] - cfg.scenario.control_period_s) > 1e-12:
         raise ValueError(
-            f"control_period_s differs: {values['control_period_s']} s in {controller_path}, "
+            f"control_period_s differs: {values['control_period_s']} s in the controller file(s), "
             f"{cfg.scenario.control_period_s} s in {scenario_path}")
     law = make_law(values)
     plant = EP07Bogie(cfg.plant, cfg.sensors, seed=cfg.seed)
@@ -51,10 +51,13 @@ def _progress_bar(fraction: float) -> None:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--scenario", type=Path, default=config_dir() / "ep07_sec3.yaml")
-    parser.add_argument("--controller", type=Path, default=config_dir() / "ep07_theorem3.yaml")
+    parser.add_argument("--controller", type=Path, action="append", default=None,
+                        help="controller parameter file; repeat to layer files (e.g. a fitted TSK model)")
     parser.add_argument("--out", type=Path, default=Path("runs"))
     parser.add_argument("--no-plots", action="store_true")
+    parser.add_argument("--bag", action="store_true", help="also write the run as a bag (run folder/bag)")
     args = parser.parse_args(argv)
+    args.controller = args.controller or [config_dir() / "ep07_theorem3.yaml"]
     started = time.perf_counter()
     try:
         traces, metrics, cfg, law = run_files(args.scenario, args.controller, _progress_bar)
@@ -69,9 +72,15 @@ def main(argv: list[str] | None = None) -> int:
         suffix += 1
     run_dir.mkdir(parents=True)
     shutil.copy(args.scenario, run_dir / "scenario.yaml")
-    shutil.copy(args.controller, run_dir / "controller.yaml")
+    for i, path in enumerate(args.controller):
+        shutil.copy(path, run_dir / ("controller.yaml" if i == 0 else f"controller_{i}.yaml"))
     np.savez_compressed(run_dir / "traces.npz", **traces)
     (run_dir / "metrics.json").write_text(json.dumps(metrics.as_dict(), indent=2))
+    if args.bag:
+        from railslip_control.parameters import current_map
+        from railslip_sim.bag_tools import write_run_bag
+
+        write_run_bag(traces, run_dir / "bag", current_map(load_params_file(*args.controller)))
     if not args.no_plots:
         from railslip_sim.plots import plot_run
 
