@@ -84,7 +84,11 @@ class ControllerCore:
         self.pending = None
         if self._retune_pending:
             self._retune_pending = False
-            self.law.retune(*P.build_settings(self.values))
+            if hasattr(self.law, "retune"):  # the adaptive laws keep theta_f, a and the filters
+                self.law.retune(*P.build_settings(self.values))
+            else:  # a baseline: a new one that carries on from the current command
+                old, self.law = self.law, P.make_law(self.values)
+                self.law.command_nm, self.law.status = old.command_nm, old.status
             self.monitor.stale_after_ns = self._ns("stale_after_s")
             self.monitor.sync_tolerance_ns = self._ns("sync_tolerance_s")
         t_ns = trigger.stamp_ns

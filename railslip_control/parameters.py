@@ -17,6 +17,9 @@ import yaml
 
 from railslip_control.adhesion import AdhesionCurve59
 from railslip_control.laws.settings import Gains, Limits
+from railslip_control.laws.baselines import (ReadhesionSettings, ReadhesionTorqueReduction, SlidingModeSettings,
+                                             SlidingModeSlip)
+from railslip_control.laws.pi_slip import PIGains, SlipPI
 from railslip_control.laws.theorems import ADAPTIVE_LAWS
 from railslip_control.motor_torque import MOTOR_TYPES, CurrentToTorque
 from railslip_control.nominal_models import NominalModel
@@ -25,6 +28,8 @@ from railslip_control.tsk_adhesion import TSKAdhesionModel
 CONTROLLER_NODE = "railslip_controller"
 
 _G, _L, _M, _A = Gains(), Limits(), NominalModel(), AdhesionCurve59()
+_PI, _RA, _SM = PIGains(), ReadhesionSettings(), SlidingModeSettings()
+BASELINES = ("pi_slip", "readhesion", "sliding_mode")
 # The EP07's drive as the simulator models it: one DC traction motor per axle, gear 79:18.
 EP07_MOTOR = CurrentToTorque("linear", torque_constant_nm_a=12.0, gear_ratio=79.0 / 18.0)
 
@@ -86,8 +91,8 @@ def _p(name, default, unit, description, lo=None, hi=None, lo_open=False, read_o
 
 CONTROLLER_PARAMETERS: tuple[ParamSpec, ...] = (
     _p("law", "theorem3", "-", "control law (theorem1..6, slip_torque_input, "
-       "slip_velocity_torque_input); fixed while running", read_only=True,
-       choices=tuple(ADAPTIVE_LAWS)),
+       "slip_velocity_torque_input, or a baseline); fixed while running", read_only=True,
+       choices=tuple(ADAPTIVE_LAWS) + BASELINES),
     _p("control_period_s", 1e-3, "s", "sampling period of the law; the node's timer in real-time mode",
        lo=1e-5, hi=0.1, read_only=True),
     _p("s_d", 0.1, "-", "desired slip when no desired-slip topic is given (traction > 0, braking < 0)",
@@ -139,6 +144,23 @@ CONTROLLER_PARAMETERS: tuple[ParamSpec, ...] = (
     _p("model.resistance_linear_n_s_m", _M.resistance_linear_n_s_m, "N s/m", "a_F0 in F_f0", lo=0.0),
     _p("model.resistance_quadratic_n_s2_m2", _M.resistance_quadratic_n_s2_m2, "N s^2/m^2", "b_F0 in F_f0",
        lo=0.0),
+    # -- baselines (law pi_slip, readhesion, sliding_mode)
+    _p("baseline.pi.kp_nm", _PI.kp_nm, "N m", "PI: proportional gain per unit slip", lo=0.0),
+    _p("baseline.pi.ki_nm_s", _PI.ki_nm_s, "N m/s", "PI: integral gain per unit slip", lo=0.0),
+    _p("baseline.readhesion.demand_torque_nm", _RA.demand_torque_nm, "N m", "re-adhesion: the driver's |torque|",
+       lo=0.0, lo_open=True),
+    _p("baseline.readhesion.slip_threshold", _RA.slip_threshold, "-", "re-adhesion: cut when |s| > |s_d| + this",
+       lo=0.0, lo_open=True, hi=1.0),
+    _p("baseline.readhesion.accel_threshold_m_s2", _RA.accel_threshold_m_s2, "m/s^2",
+       "re-adhesion: or when d(omega R - v)/dt exceeds this", lo=0.0, lo_open=True),
+    _p("baseline.readhesion.cut_fraction", _RA.cut_fraction, "-", "re-adhesion: torque kept after a cut",
+       lo=0.0, lo_open=True, hi=0.99),
+    _p("baseline.readhesion.hold_s", _RA.hold_s, "s", "re-adhesion: hold after a cut", lo=0.0, hi=10.0),
+    _p("baseline.readhesion.restore_rate_nm_s", _RA.restore_rate_nm_s, "N m/s", "re-adhesion: restore ramp",
+       lo=0.0, lo_open=True),
+    _p("baseline.sliding_mode.k_s", _SM.k_s, "1/s", "sliding mode: switching gain", lo=0.0, lo_open=True),
+    _p("baseline.sliding_mode.boundary_layer", _SM.boundary_layer, "-", "sliding mode: boundary layer phi",
+       lo=0.0, lo_open=True, hi=1.0),
     # -- the node: inputs, safety, current-to-torque map
     _p("start_enabled", False, "-", "publish torque from the start (else only after ~/enable true)"),
     _p("axle_joint", "axle_1", "-", "JointState name of the driven axle in wheel_speed and torque_command",
@@ -233,7 +255,18 @@ def current_map(values: dict[str, Any]) -> CurrentToTorque:
 def make_law(values: dict[str, Any]):
     """A fresh law instance for a full set of parameter values."""
     model, gains, limits = build_settings(values)
-    return ADAPTIVE_LAWS[values["law"]](model, gains, limits)
+    law = values["law"]
+    if law == "pi_slip":
+        return SlipPI(model, PIGains(float(values["baseline.pi.kp_nm"]), float(values["baseline.pi.ki_nm_s"])), limits)
+    if law == "readhesion":
+        return ReadhesionTorqueReduction(model, ReadhesionSettings(**{
+            k: float(values[f"baseline.readhesion.{k}"]) for k in (
+                "demand_torque_nm", "slip_threshold", "accel_threshold_m_s2", "cut_fraction", "hold_s",
+                "restore_rate_nm_s")}), limits)
+    if law == "sliding_mode":
+        return SlidingModeSlip(model, SlidingModeSettings(float(values["baseline.sliding_mode.k_s"]),
+                                                          float(values["baseline.sliding_mode.boundary_layer"])), limits)
+    return ADAPTIVE_LAWS[law](model, gains, limits)
 
 
 def flatten_params(tree: dict[str, Any], prefix: str = "") -> dict[str, Any]:

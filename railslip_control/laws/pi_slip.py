@@ -4,8 +4,9 @@ controllers do not guarantee stability if ... the system operates with a negativ
     T_z = T_0 + k_p e + k_i ∫ e dt,   e = s_d - s
 
 with anti-windup by conditional integration (the integrator holds while the command is clipped
-and the error would drive it further) and the same velocity band, guard and torque limit as the
-adaptive laws (:class:`~railslip_control.laws.controller.SlipLaw`).
+and the error would drive it further), a bumpless start (on entering the band the integrator is
+set so that the command equals the actual torque T_N) and the same velocity band, guard and
+torque limit as the adaptive laws (:class:`~railslip_control.laws.controller.SlipLaw`).
 """
 
 from __future__ import annotations
@@ -22,8 +23,8 @@ from railslip_control.nominal_models import NominalModel, slip
 class PIGains:
     """kp_nm [N m per unit slip], ki_nm_s [N m/s per unit slip], feedforward_nm T_0 [N m]."""
 
-    kp_nm: float = 2.0e5
-    ki_nm_s: float = 4.0e6
+    kp_nm: float = 5.0e4
+    ki_nm_s: float = 2.0e5
     feedforward_nm: float = 0.0
 
     def __post_init__(self) -> None:
@@ -50,6 +51,8 @@ class SlipPI(SlipLaw):
         g = self.gains
         s = slip(omega_rad_s, v_m_s, self.model.wheel_radius_m)
         e = s_d - s
+        if not self._in_band and g.ki_nm_s > 0.0:  # bumpless start: continue from the actual torque
+            self.integral = (torque_nm - g.feedforward_nm - g.kp_nm * e) / g.ki_nm_s
         raw = g.feedforward_nm + g.kp_nm * e + g.ki_nm_s * (self.integral + e * dt_s)
         t_z, saturated = self._clip(raw)
         if not saturated or (raw > t_z) != (e > 0.0):
