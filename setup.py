@@ -33,6 +33,7 @@ setup(
             "evaluate = railslip_sim.bag_tools:evaluate_main",
             "rerun = railslip_sim.bag_tools:rerun_main",
             "fit_adhesion = railslip_sim.fit_adhesion:main",
+            "suite = railslip_sim.suite:main",
         ],
     },
 )

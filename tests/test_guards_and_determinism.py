@@ -149,7 +149,7 @@ def test_every_config_file_loads():
     from railslip_sim.scenario_config import load_scenario
 
     controllers = scenarios = 0
-    for path in sorted(CONFIG.glob("*.yaml")):
+    for path in sorted(CONFIG.glob("*.yaml")) + sorted(CONFIG.glob("suite/*.yaml")):
         if "railslip_controller:" in path.read_text():
             law = make_law(load_params_file(path))
             assert path.name == f"ep07_{law.name}.yaml"
@@ -157,4 +157,4 @@ def test_every_config_file_loads():
         else:
             load_scenario(path)
             scenarios += 1
-    assert controllers == 8 and scenarios >= 4
+    assert controllers == 11 and scenarios >= 12  # 8 laws + 3 baselines; 5 + 7 in suite/
