@@ -38,6 +38,8 @@ class ControllerCore:
         required = [VEHICLE_VELOCITY, MOTOR_CURRENT]
         if self.law.uses_acceleration:
             required.append(VEHICLE_ACCELERATION)
+        if self.values["require_desired_slip"]:
+            required.append(DESIRED_SLIP)
         self.required = tuple(required)
         self.monitor = InputMonitor(self.required, self._ns("stale_after_s"), self._ns("sync_tolerance_s"))
         self.enabled = bool(self.values["start_enabled"])

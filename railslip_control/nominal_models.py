@@ -10,7 +10,8 @@ railslip uses, as Sec. 3 does, the curve (59) for mu_0 (or a trained TSK model, 
 friction proportional to the wheel speed, and resistance linear in v and v^2:
 
     T_f0(omega) = b_T0 omega
-    F_f0(v)     = a_F0 v + b_F0 v |v|          (odd in v, so it opposes motion either way)
+    F_f0(v)     = c_F0 sign(v) + a_F0 v + b_F0 v |v|   (odd in v: it opposes motion either way;
+                                                          c_F0 is Davis' constant term, 0 for EP07)
 
 The adaptive parameters theta_f = [c_mu, c_f1, c_f2] of (13)/(48) scale these nominal models;
 theta_f = [1, 1, 1] means "the nominal model is exact".
@@ -59,6 +60,8 @@ class NominalModel:
         a_F0 in F_f0 = a_F0 v + b_F0 v|v| [N s/m].
     resistance_quadratic_n_s2_m2 : float
         b_F0 [N s^2/m^2].
+    resistance_constant_n : float
+        c_F0 [N], a constant (Coulomb-like) resistance, e.g. a load torque on the lab rig.
     """
 
     wheel_radius_m: float = 0.625
@@ -69,6 +72,7 @@ class NominalModel:
     friction_coeff_nm_s_rad: float = 20.0
     resistance_linear_n_s_m: float = 150.0
     resistance_quadratic_n_s2_m2: float = 6.0
+    resistance_constant_n: float = 0.0
 
     def __post_init__(self) -> None:
         for name in ("wheel_radius_m", "wheel_inertia_kg_m2", "mass_kg"):
@@ -97,7 +101,10 @@ class NominalModel:
 
     def resistance_force0(self, v_m_s: float) -> float:
         """theta_F0^T xi_F(v) of (8): nominal running resistance [N]."""
-        return v_m_s * (self.resistance_linear_n_s_m + self.resistance_quadratic_n_s2_m2 * abs(v_m_s))
+        drag = v_m_s * (self.resistance_linear_n_s_m + self.resistance_quadratic_n_s2_m2 * abs(v_m_s))
+        if self.resistance_constant_n and v_m_s != 0.0:
+            drag += math.copysign(self.resistance_constant_n, v_m_s)
+        return drag
 
 
 def xi_f_slip(

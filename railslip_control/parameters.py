@@ -144,6 +144,7 @@ CONTROLLER_PARAMETERS: tuple[ParamSpec, ...] = (
     _p("model.resistance_linear_n_s_m", _M.resistance_linear_n_s_m, "N s/m", "a_F0 in F_f0", lo=0.0),
     _p("model.resistance_quadratic_n_s2_m2", _M.resistance_quadratic_n_s2_m2, "N s^2/m^2", "b_F0 in F_f0",
        lo=0.0),
+    _p("model.resistance_constant_n", _M.resistance_constant_n, "N", "c_F0 in F_f0 (constant term)", lo=0.0),
     # -- baselines (law pi_slip, readhesion, sliding_mode)
     _p("baseline.pi.kp_nm", _PI.kp_nm, "N m", "PI: proportional gain per unit slip", lo=0.0),
     _p("baseline.pi.ki_nm_s", _PI.ki_nm_s, "N m/s", "PI: integral gain per unit slip", lo=0.0),
@@ -167,6 +168,8 @@ CONTROLLER_PARAMETERS: tuple[ParamSpec, ...] = (
        read_only=True),
     _p("sensor_qos_reliability", "reliable", "-", "QoS reliability of the input subscriptions",
        read_only=True, choices=("reliable", "best_effort")),
+    _p("require_desired_slip", False, "-", "desired_slip is a required input (stale -> ramp down) instead of "
+       "optional with the s_d parameter as fallback", read_only=True),
     _p("sync_tolerance_s", 5e-4, "s", "act on a wheel_speed sample once every input is this close to it",
        lo=0.0, hi=1.0),
     _p("stale_after_s", 0.02, "s", "an input older than this (against wheel_speed's stamp) is stale: "
@@ -234,6 +237,7 @@ def build_settings(values: dict[str, Any]) -> tuple[NominalModel, Gains, Limits]
         friction_coeff_nm_s_rad=float(v["model.friction_coeff_nm_s_rad"]),
         resistance_linear_n_s_m=float(v["model.resistance_linear_n_s_m"]),
         resistance_quadratic_n_s2_m2=float(v["model.resistance_quadratic_n_s2_m2"]),
+        resistance_constant_n=float(v["model.resistance_constant_n"]),
     )
     gains = Gains(**{name: v[f"gains.{name}"] for name in (
         "k", "k_t", "k_ft", "gamma", "upsilon", "sigma", "beta", "derivative_filter_rad_s",

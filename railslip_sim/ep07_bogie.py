@@ -294,6 +294,10 @@ class EP07Bogie:
         self.x = x
         self.t_s = self.t_s + dt_s
 
+    @property
+    def velocity_m_s(self) -> float:
+        return self.x[1]
+
     def accel(self) -> float:
         """True dv/dt [m/s^2] at the current state and command."""
         return self.derivatives(self.t_s, self.x, self.command_nm)[1]

@@ -21,7 +21,6 @@ import numpy as np
 from railslip_control.parameters import load_params_file, make_law
 from railslip_control.paths import config_dir
 from railslip_sim.closed_loop import run_closed_loop
-from railslip_sim.ep07_bogie import EP07Bogie
 from railslip_sim.metrics import run_metrics
 from railslip_sim.scenario_config import load_scenario
 
@@ -34,8 +33,7 @@ def run_files(scenario_path: Path, controller_paths: list[Path], progress=None):
             f"control_period_s differs: {values['control_period_s']} s in the controller file(s), "
             f"{cfg.scenario.control_period_s} s in {scenario_path}")
     law = make_law(values)
-    plant = EP07Bogie(cfg.plant, cfg.sensors, seed=cfg.seed)
-    plant.reset(v0_m_s=cfg.scenario.v0_m_s, s0=cfg.scenario.s0)
+    plant = cfg.make_plant()
     traces = run_closed_loop(plant, law, cfg.scenario, progress=progress)
     return traces, run_metrics(traces), cfg, law
 
@@ -85,7 +83,11 @@ def main(argv: list[str] | None = None) -> int:
         from railslip_sim.plots import plot_run
 
         plot_run(traces, run_dir, title=f"{law.name} on {args.scenario.name}",
-                 wheel_radius_m=cfg.plant.wheel_radius_m)
+                 wheel_radius_m=cfg.wheel_radius_m)
+        if cfg.values["plant_type"] == "pmsm_rig":
+            from railslip_sim.plots import plot_rig
+
+            plot_rig(traces, run_dir, cfg.plant.driving_radius_m, title=f"{law.name} on {args.scenario.name}")
     print(f"law {law.name}, scenario {args.scenario.name}: {traces['t_s'][-1] + cfg.scenario.control_period_s:.2f} s "
           f"simulated in {wall:.2f} s")
     print(metrics.format())

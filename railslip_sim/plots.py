@@ -82,3 +82,44 @@ def plot_run(traces: dict[str, np.ndarray], out_dir: str | Path, title: str = ""
     plt.close(fig)
     written.append(out / "overview.png")
     return written
+
+
+def plot_rig(traces: dict[str, np.ndarray], out_dir: str | Path, driving_radius_m: float,
+             title: str = "") -> list[Path]:
+    """The lab stand's figures in the spirit of the paper's Figs. 10-12: slip, both wheel speeds
+    (the receiving wheel's scaled by the gear ratio, i.e. v / R_1), thrust torque."""
+    plt = _pyplot()
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    t = traces["t_s"]
+    figures = []
+    fig, ax = plt.subplots(figsize=(7, 3.5))
+    ax.plot(t, traces["slip"], label="s")
+    ax.plot(t, traces["s_d"], "k--", label="s_d")
+    ax.set_ylabel("slip [-]")
+    ax.set_title("Fig. 10 style: slip stabilisation in the friction gear")
+    figures.append(("fig10_slip.png", fig, ax))
+    fig, ax = plt.subplots(figsize=(7, 3.5))
+    ax.plot(t, traces["wheel_speed_rad_s"], label="driving wheel omega_1")
+    ax.plot(t, traces["velocity_m_s"] / driving_radius_m, "--", label="receiving wheel x gear ratio")
+    ax.set_ylabel("speed [rad/s]")
+    ax.set_title("Fig. 11 style: wheel speeds during acceleration with stabilised slip")
+    figures.append(("fig11_wheel_speeds.png", fig, ax))
+    fig, ax = plt.subplots(figsize=(7, 3.5))
+    ax.plot(t, traces["torque_nm"], label="T_e (actual)")
+    ax.plot(t, traces["torque_command_nm"], lw=0.5, alpha=0.6, label="T_z (command)")
+    ax.set_ylabel("torque [N m]")
+    ax.set_title("Fig. 12 style: thrust torque")
+    figures.append(("fig12_thrust_torque.png", fig, ax))
+    written = []
+    for name, fig, ax in figures:
+        ax.set_xlabel("time [s]")
+        ax.grid(True, alpha=0.3)
+        ax.legend(loc="best")
+        if title:
+            fig.suptitle(title, fontsize=9)
+        fig.tight_layout()
+        fig.savefig(out / name, dpi=110)
+        plt.close(fig)
+        written.append(out / name)
+    return written

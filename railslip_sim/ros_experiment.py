@@ -125,7 +125,7 @@ def stop(proc: subprocess.Popen, timeout_s: float = 5.0) -> int:
 
 def run_ros(scenario_path: Path, controller_path: Path, run_dir: Path, mode: str = "lockstep",
             domain_id: int | None = None, timeout_s: float = 900.0, progress=None,
-            controller_overrides: tuple[str, ...] = (), record: bool = True):
+            controller_overrides: tuple[str, ...] = (), record: bool = True, transient_s: float = 0.5):
     """Run the closed loop over DDS; node logs go to run_dir, the bag (if ``record``) to
     run_dir/bag. Returns (traces, metrics)."""
     cfg = load_scenario(scenario_path)
@@ -149,6 +149,7 @@ def run_ros(scenario_path: Path, controller_path: Path, run_dir: Path, mode: str
                 listeners = 2
             controller = subprocess.Popen(node_command(
                 "railslip_control.controller_node", controller_path, "start_enabled:=true", "use_sim_time:=true",
+                "require_desired_slip:=true",
                 *controller_overrides), env=env, stdout=ctl_log, stderr=subprocess.STDOUT)
             procs.append(controller)
             monitor.wait_for_controller(controller, timeout_s=60.0, listeners=listeners)
@@ -179,7 +180,7 @@ def run_ros(scenario_path: Path, controller_path: Path, run_dir: Path, mode: str
             stop(proc)
         monitor.close()
     traces = monitor.assembler.traces()
-    return traces, run_metrics(traces)
+    return traces, run_metrics(traces, transient_s)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -218,8 +219,12 @@ def main(argv: list[str] | None = None) -> int:
     if not args.no_plots:
         from railslip_sim.plots import plot_run
 
-        plot_run(traces, run_dir, title=f"{values['law']} over DDS ({args.mode})",
-                 wheel_radius_m=load_scenario(args.scenario).plant.wheel_radius_m)
+        cfg = load_scenario(args.scenario)
+        plot_run(traces, run_dir, title=f"{values['law']} over DDS ({args.mode})", wheel_radius_m=cfg.wheel_radius_m)
+        if cfg.values["plant_type"] == "pmsm_rig":
+            from railslip_sim.plots import plot_rig
+
+            plot_rig(traces, run_dir, cfg.plant.driving_radius_m, title=f"{values['law']} over DDS")
     print(f"law {values['law']}, scenario {args.scenario.name}, {args.mode} over DDS: "
           f"{traces['t_s'].size} steps in {wall:.1f} s")
     print(metrics.format())

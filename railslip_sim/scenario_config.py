@@ -33,7 +33,8 @@ import yaml
 from railslip_control.adhesion import AdhesionCurve59
 from railslip_control.parameters import EP07_MOTOR, flatten_params
 from railslip_sim.closed_loop import Scenario, SlipProfile
-from railslip_sim.ep07_bogie import EP07BogieParams, RailChange, SensorModel
+from railslip_sim.ep07_bogie import EP07Bogie, EP07BogieParams, RailChange, SensorModel
+from railslip_sim.pmsm_rig import PMSMRig, PMSMRigParams
 
 SIMULATOR_NODE = "railslip_simulator"
 
@@ -41,7 +42,11 @@ _PLANT_FLOATS = ("mass_kg", "wheel_inertia_kg_m2", "wheel_radius_m", "normal_for
                  "normal_force_frequency_hz", "torque_lag_s", "torque_gain")
 _SENSOR_FLOATS = tuple(f.name for f in fields(SensorModel))
 
+_RIG = PMSMRigParams()
+_RIG_SCALARS = tuple(f.name for f in fields(PMSMRigParams) if f.name not in ("adhesion",))
+
 SCENARIO_DEFAULTS: dict[str, Any] = {
+    "plant_type": "ep07",
     "seed": 0,
     "duration_s": 5.0,
     "control_period_s": 1e-3,
@@ -60,6 +65,10 @@ SCENARIO_DEFAULTS: dict[str, Any] = {
     "plant.rail_change_s_max": (),
     **{f"plant.{name}": getattr(EP07BogieParams(), name) for name in _PLANT_FLOATS},
     **{f"sensors.{name}": 0.0 for name in _SENSOR_FLOATS},
+    **{f"rig.{name}": getattr(_RIG, name) for name in _RIG_SCALARS},
+    "rig.adhesion.mu_max": _RIG.adhesion.mu_max,
+    "rig.adhesion.s_max": _RIG.adhesion.s_max,
+    "rig.adhesion.kappa": _RIG.adhesion.kappa,
 }
 
 
@@ -88,11 +97,26 @@ NODE_DEFAULTS = {
 
 @dataclass(frozen=True)
 class ScenarioConfig:
-    plant: EP07BogieParams
+    plant: EP07BogieParams | PMSMRigParams
     sensors: SensorModel
     scenario: Scenario
     seed: int
     values: dict[str, Any]
+
+    @property
+    def wheel_radius_m(self) -> float:
+        """R of the driven wheel (the one whose speed is wheel_speed)."""
+        return getattr(self.plant, "wheel_radius_m", None) or self.plant.driving_radius_m
+
+    def make_plant(self, reset: bool = True):
+        """The plant this scenario describes (``plant_type``), reset to its initial state."""
+        if isinstance(self.plant, PMSMRigParams):
+            plant = PMSMRig(self.plant, seed=self.seed)
+        else:
+            plant = EP07Bogie(self.plant, self.sensors, seed=self.seed)
+        if reset:
+            plant.reset(v0_m_s=self.scenario.v0_m_s, s0=self.scenario.s0)
+        return plant
 
 
 def build_scenario(values: dict[str, Any]) -> ScenarioConfig:
@@ -104,6 +128,8 @@ def build_scenario(values: dict[str, Any]) -> ScenarioConfig:
     times, mus, smaxs = (tuple(v[f"plant.rail_change_{k}"]) for k in ("t_s", "mu_max", "s_max"))
     if not len(times) == len(mus) == len(smaxs):
         raise ValueError("plant.rail_change_t_s, _mu_max and _s_max must have equal lengths")
+    if v["plant_type"] not in ("ep07", "pmsm_rig"):
+        raise ValueError(f"plant_type must be 'ep07' or 'pmsm_rig', got {v['plant_type']!r}")
     kappa = float(v["plant.adhesion.kappa"])
     plant = EP07BogieParams(
         **{name: float(v[f"plant.{name}"]) for name in _PLANT_FLOATS},
@@ -113,6 +139,11 @@ def build_scenario(values: dict[str, Any]) -> ScenarioConfig:
         rail_changes=tuple(RailChange(float(t), AdhesionCurve59(float(m), float(s), kappa))
                            for t, m, s in zip(times, mus, smaxs)),
     )
+    if v["plant_type"] == "pmsm_rig":
+        rig = {name: v[f"rig.{name}"] for name in _RIG_SCALARS}
+        rig["pole_pairs"] = int(rig["pole_pairs"])
+        plant = PMSMRigParams(**rig, adhesion=AdhesionCurve59(
+            float(v["rig.adhesion.mu_max"]), float(v["rig.adhesion.s_max"]), float(v["rig.adhesion.kappa"])))
     sensors = SensorModel(**{name: float(v[f"sensors.{name}"]) for name in _SENSOR_FLOATS})
     t_pts, s_pts = tuple(v["slip_profile_t_s"]), tuple(v["slip_profile_s_d"])
     if len(t_pts) != len(s_pts):

@@ -49,7 +49,6 @@ from sensor_msgs.msg import JointState
 
 from railslip_control.motor_torque import CurrentToTorque
 from railslip_msgs_py import contract as C
-from railslip_sim.ep07_bogie import EP07Bogie
 from railslip_sim.scenario_config import NODE_DEFAULTS, SCENARIO_DEFAULTS, build_scenario
 
 
@@ -85,8 +84,7 @@ class SimulatorNode(Node):
         scenario = self.cfg.scenario
         self.period_ns = int(round(scenario.control_period_s * 1e9))
         self.n_steps = int(round(scenario.duration_s / scenario.control_period_s))
-        self.plant = EP07Bogie(self.cfg.plant, self.cfg.sensors, seed=self.cfg.seed)
-        self.plant.reset(v0_m_s=scenario.v0_m_s, s0=scenario.s0)
+        self.plant = self.cfg.make_plant()
         self.dropout_rng = np.random.default_rng(self.cfg.seed + 1)
         self.k = 0
         self.command_nm = self.plant.command_nm  # ZOH value until a command arrives
@@ -113,7 +111,8 @@ class SimulatorNode(Node):
             period = scenario.control_period_s / float(values["real_time_factor"])
             self.create_timer(period, self.on_realtime_tick, clock=steady)
         self.get_logger().info(
-            f"{values['mode']} EP07 bogie, {scenario.duration_s:g} s at {scenario.control_period_s * 1e3:g} ms")
+            f"{values['mode']} {type(self.plant).__name__}, {scenario.duration_s:g} s at "
+            f"{scenario.control_period_s * 1e3:g} ms")
 
     # -- one sample -----------------------------------------------------------------------------
     def publish_sample(self) -> None:
@@ -124,7 +123,10 @@ class SimulatorNode(Node):
         meas = self.plant.measure()
         truth = self.plant.truth()
         s_d, s_d_rate = self.cfg.scenario.slip_profile(self.k * self.cfg.scenario.control_period_s)
-        i_q, i_d = self.motor.current_a(meas.torque_nm)
+        if hasattr(self.plant, "currents"):  # the PMSM rig measures its dq currents
+            i_d, i_q = self.plant.last_currents
+        else:  # the EP07 bogie's drive: the current that produces T_N through the motor map
+            i_q, i_d = self.motor.current_a(meas.torque_nm)
         drop = self.values["sensors.dropout_probability"]
         for pub, msg in ((self.velocity_pub, C.vehicle_velocity_msg(t_ns, meas.velocity_m_s)),
                          (self.accel_pub, C.vehicle_acceleration_msg(t_ns, meas.accel_m_s2)),
@@ -142,11 +144,11 @@ class SimulatorNode(Node):
         self.k += 1
         if self.k % max(1, self.n_steps // 10) == 0:
             self.get_logger().info(f"t = {self.k * self.period_ns * 1e-9:.2f} s of "
-                                   f"{self.cfg.scenario.duration_s:g} s, v = {self.plant.x[1]:.2f} m/s")
+                                   f"{self.cfg.scenario.duration_s:g} s, v = {self.plant.velocity_m_s:.2f} m/s")
 
     def finished(self) -> bool:
         stop = self.cfg.scenario.stop_below_m_s
-        return self.k >= self.n_steps or (stop is not None and abs(self.plant.x[1]) < stop)
+        return self.k >= self.n_steps or (stop is not None and abs(self.plant.velocity_m_s) < stop)
 
     def finish(self) -> None:
         wall = time.monotonic() - self.started_wall

@@ -86,14 +86,12 @@ def verdict(traces) -> str:
 def run_case(law: str, scenario: Path) -> CaseResult:
     from railslip_control.parameters import load_params_file, make_law
     from railslip_sim.closed_loop import run_closed_loop
-    from railslip_sim.ep07_bogie import EP07Bogie
-    from railslip_sim.scenario_config import load_scenario
+        from railslip_sim.scenario_config import load_scenario
 
     started = time.perf_counter()
     cfg = load_scenario(scenario)
     ctrl = make_law(load_params_file(config_dir() / f"ep07_{law}.yaml"))
-    plant = EP07Bogie(cfg.plant, cfg.sensors, seed=cfg.seed)
-    plant.reset(v0_m_s=cfg.scenario.v0_m_s, s0=cfg.scenario.s0)
+    plant = cfg.make_plant()
     traces = run_closed_loop(plant, ctrl, cfg.scenario)
     m = run_metrics(traces)
     extension = math.nan

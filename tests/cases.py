@@ -6,7 +6,6 @@ from pathlib import Path
 
 from railslip_control.parameters import load_params_file, make_law
 from railslip_sim.closed_loop import run_closed_loop
-from railslip_sim.ep07_bogie import EP07Bogie
 from railslip_sim.metrics import run_metrics
 from railslip_sim.scenario_config import build_scenario, load_scenario
 
@@ -33,7 +32,6 @@ def run_case(law: str, scenario: str = "ep07_sec3.yaml", controller: dict | None
     cfg = load_scenario(CONFIG / scenario)
     if scenario_overrides:
         cfg = build_scenario({**cfg.values, **scenario_overrides})
-    plant = EP07Bogie(cfg.plant, cfg.sensors, seed=cfg.seed)
-    plant.reset(v0_m_s=cfg.scenario.v0_m_s, s0=cfg.scenario.s0)
+    plant = cfg.make_plant()
     traces = run_closed_loop(plant, ctrl, cfg.scenario)
     return traces, run_metrics(traces), ctrl

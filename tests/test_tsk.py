@@ -11,7 +11,6 @@ from railslip_control.adhesion import AdhesionCurve59
 from railslip_control.parameters import current_map, load_params_file, make_law
 from railslip_control.tsk_adhesion import TSKAdhesionModel, fit_consequents, train_tsk
 from railslip_sim.closed_loop import run_closed_loop
-from railslip_sim.ep07_bogie import EP07Bogie
 from railslip_sim.experiment import run_files
 from railslip_sim.fit_adhesion import curve_samples, main as fit_main, read_csv
 from railslip_sim.metrics import run_metrics
@@ -96,8 +95,7 @@ def test_fit_from_a_bag_recovers_the_plants_peak(sweep_bag, tmp_path, capsys):
 def _run_with(controller_files):
     cfg = load_scenario(CONFIG / "ep07_sec3.yaml")
     law = make_law(load_params_file(*controller_files))
-    plant = EP07Bogie(cfg.plant, cfg.sensors, seed=cfg.seed)
-    plant.reset(v0_m_s=cfg.scenario.v0_m_s, s0=cfg.scenario.s0)
+    plant = cfg.make_plant()
     return run_metrics(run_closed_loop(plant, law, cfg.scenario)), law
 
 

@@ -23,7 +23,6 @@ from railslip_control.nominal_models import NominalModel  # noqa: E402
 from railslip_control.parameters import load_params_file, make_law  # noqa: E402
 from railslip_control.laws.theorems import ADAPTIVE_LAWS  # noqa: E402
 from railslip_sim.closed_loop import run_closed_loop  # noqa: E402
-from railslip_sim.ep07_bogie import EP07Bogie  # noqa: E402
 from railslip_sim.scenario_config import load_scenario  # noqa: E402
 
 CONFIG = REPO / "config"
@@ -33,8 +32,7 @@ ROUNDS = 5
 def recorded_inputs():
     """Measurements of a Theorem 3 Sec. 3 run, to replay into every law."""
     cfg = load_scenario(CONFIG / "ep07_sec3.yaml")
-    plant = EP07Bogie(cfg.plant, cfg.sensors, seed=cfg.seed)
-    plant.reset(v0_m_s=cfg.scenario.v0_m_s, s0=cfg.scenario.s0)
+    plant = cfg.make_plant()
     law = make_law(load_params_file(CONFIG / "ep07_theorem3.yaml"))
     inputs = []
     for _ in range(5000):
@@ -69,8 +67,7 @@ def main() -> None:
         print(f"{name:<28}{t / 1e3:>12.2f}{t / base:>8.2f}")
     cfg = load_scenario(CONFIG / "ep07_sec3.yaml")
     for label, law_name in (("closed loop, Theorem 3", "theorem3"), ("closed loop, Theorem 6", "theorem6")):
-        plant = EP07Bogie(cfg.plant, cfg.sensors, seed=cfg.seed)
-        plant.reset(v0_m_s=cfg.scenario.v0_m_s, s0=cfg.scenario.s0)
+        plant = cfg.make_plant()
         law = make_law(load_params_file(CONFIG / f"ep07_{law_name}.yaml"))
         t0 = time.perf_counter()
         run_closed_loop(plant, law, cfg.scenario)
