@@ -15,7 +15,7 @@ from typing import Any
 
 from railslip_control import parameters as P
 from railslip_control.input_monitor import InputMonitor
-from railslip_msgs_py.names import (CONTROLLER_STATE_FIELDS, DESIRED_SLIP, MOTOR_CURRENT, STATUS_CODES,
+from railslip_msgs_py.names import (DESIRED_SLIP, MOTOR_CURRENT, STATUS_CODES,
                                     VEHICLE_ACCELERATION, VEHICLE_VELOCITY, WHEEL_SPEED)
 
 @dataclass(frozen=True)

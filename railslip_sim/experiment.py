@@ -38,6 +38,34 @@ def run_files(scenario_path: Path, controller_paths: list[Path], progress=None):
     return traces, run_metrics(traces), cfg, law
 
 
+def new_run_dir(out: Path, label: str) -> Path:
+    """out/<timestamp>_<label>, with a suffix if that exists: every run gets its own folder."""
+    stamp = time.strftime("%Y%m%d-%H%M%S")
+    run_dir, suffix = out / f"{stamp}_{label}", 1
+    while run_dir.exists():
+        run_dir, suffix = out / f"{stamp}_{label}_{suffix}", suffix + 1
+    return run_dir
+
+
+def save_run(run_dir: Path, traces, metrics, scenario: Path, controllers: list[Path], title: str,
+             plots: bool = True) -> None:
+    """The run folder: both parameter files, traces.npz, metrics.json and the plots (Figs. 4-7,
+    and Figs. 10-12 for the lab stand)."""
+    cfg = load_scenario(scenario)
+    run_dir.mkdir(parents=True, exist_ok=True)
+    shutil.copy(scenario, run_dir / "scenario.yaml")
+    for i, path in enumerate(controllers):
+        shutil.copy(path, run_dir / ("controller.yaml" if i == 0 else f"controller_{i}.yaml"))
+    np.savez_compressed(run_dir / "traces.npz", **traces)
+    (run_dir / "metrics.json").write_text(json.dumps(metrics.as_dict(), indent=2))
+    if plots:
+        from railslip_sim.plots import plot_rig, plot_run
+
+        plot_run(traces, run_dir, title=title, wheel_radius_m=cfg.wheel_radius_m)
+        if cfg.values["plant_type"] == "pmsm_rig":
+            plot_rig(traces, run_dir, cfg.plant.driving_radius_m, title=title)
+
+
 def _progress_bar(fraction: float) -> None:
     done = int(40 * fraction)
     sys.stderr.write(f"\r[{'#' * done}{'.' * (40 - done)}] {100 * fraction:5.1f} %")
@@ -63,31 +91,14 @@ def main(argv: list[str] | None = None) -> int:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     wall = time.perf_counter() - started
-    run_dir = args.out / f"{time.strftime('%Y%m%d-%H%M%S')}_{law.name}"
-    suffix = 1
-    while run_dir.exists():
-        run_dir = args.out / f"{time.strftime('%Y%m%d-%H%M%S')}_{law.name}_{suffix}"
-        suffix += 1
-    run_dir.mkdir(parents=True)
-    shutil.copy(args.scenario, run_dir / "scenario.yaml")
-    for i, path in enumerate(args.controller):
-        shutil.copy(path, run_dir / ("controller.yaml" if i == 0 else f"controller_{i}.yaml"))
-    np.savez_compressed(run_dir / "traces.npz", **traces)
-    (run_dir / "metrics.json").write_text(json.dumps(metrics.as_dict(), indent=2))
+    run_dir = new_run_dir(args.out, law.name)
+    save_run(run_dir, traces, metrics, args.scenario, args.controller, f"{law.name} on {args.scenario.name}",
+             plots=not args.no_plots)
     if args.bag:
         from railslip_control.parameters import current_map
         from railslip_sim.bag_tools import write_run_bag
 
         write_run_bag(traces, run_dir / "bag", current_map(load_params_file(*args.controller)))
-    if not args.no_plots:
-        from railslip_sim.plots import plot_run
-
-        plot_run(traces, run_dir, title=f"{law.name} on {args.scenario.name}",
-                 wheel_radius_m=cfg.wheel_radius_m)
-        if cfg.values["plant_type"] == "pmsm_rig":
-            from railslip_sim.plots import plot_rig
-
-            plot_rig(traces, run_dir, cfg.plant.driving_radius_m, title=f"{law.name} on {args.scenario.name}")
     print(f"law {law.name}, scenario {args.scenario.name}: {traces['t_s'][-1] + cfg.scenario.control_period_s:.2f} s "
           f"simulated in {wall:.2f} s")
     print(metrics.format())

@@ -16,21 +16,18 @@ The processes get their own ROS domain (``--domain-id``, default random in 20..9
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import random
-import shutil
 import signal
 import subprocess
 import sys
 import time
 from pathlib import Path
 
-import numpy as np
 
 from railslip_control.parameters import load_params_file
 from railslip_control.paths import config_dir
-from railslip_sim.experiment import _progress_bar
+from railslip_sim.experiment import _progress_bar, new_run_dir, save_run
 from railslip_sim.metrics import run_metrics
 from railslip_sim.scenario_config import load_scenario
 from railslip_sim.trace_assembly import TraceAssembler
@@ -198,12 +195,7 @@ def main(argv: list[str] | None = None) -> int:
     except ValueError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    stamp = time.strftime("%Y%m%d-%H%M%S")
-    run_dir = args.out / f"{stamp}_{values['law']}_ros"
-    suffix = 1
-    while run_dir.exists():
-        run_dir = args.out / f"{stamp}_{values['law']}_ros_{suffix}"
-        suffix += 1
+    run_dir = new_run_dir(args.out, f"{values['law']}_ros")
     started = time.perf_counter()
     try:
         traces, metrics = run_ros(args.scenario, args.controller, run_dir, args.mode, args.domain_id,
@@ -212,19 +204,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"error: {exc}", file=sys.stderr)
         return 1
     wall = time.perf_counter() - started
-    shutil.copy(args.scenario, run_dir / "scenario.yaml")
-    shutil.copy(args.controller, run_dir / "controller.yaml")
-    np.savez_compressed(run_dir / "traces.npz", **traces)
-    (run_dir / "metrics.json").write_text(json.dumps(metrics.as_dict(), indent=2))
-    if not args.no_plots:
-        from railslip_sim.plots import plot_run
-
-        cfg = load_scenario(args.scenario)
-        plot_run(traces, run_dir, title=f"{values['law']} over DDS ({args.mode})", wheel_radius_m=cfg.wheel_radius_m)
-        if cfg.values["plant_type"] == "pmsm_rig":
-            from railslip_sim.plots import plot_rig
-
-            plot_rig(traces, run_dir, cfg.plant.driving_radius_m, title=f"{values['law']} over DDS")
+    save_run(run_dir, traces, metrics, args.scenario, [args.controller], f"{values['law']} over DDS ({args.mode})",
+             plots=not args.no_plots)
     print(f"law {values['law']}, scenario {args.scenario.name}, {args.mode} over DDS: "
           f"{traces['t_s'].size} steps in {wall:.1f} s")
     print(metrics.format())

@@ -86,7 +86,7 @@ def verdict(traces) -> str:
 def run_case(law: str, scenario: Path) -> CaseResult:
     from railslip_control.parameters import load_params_file, make_law
     from railslip_sim.closed_loop import run_closed_loop
-        from railslip_sim.scenario_config import load_scenario
+    from railslip_sim.scenario_config import load_scenario
 
     started = time.perf_counter()
     cfg = load_scenario(scenario)

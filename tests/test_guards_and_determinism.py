@@ -152,9 +152,9 @@ def test_every_config_file_loads():
     for path in sorted(CONFIG.glob("*.yaml")) + sorted(CONFIG.glob("suite/*.yaml")):
         if "railslip_controller:" in path.read_text():
             law = make_law(load_params_file(path))
-            assert path.name == f"ep07_{law.name}.yaml"
+            assert path.name in (f"ep07_{law.name}.yaml", f"rig_{law.name}.yaml")
             controllers += 1
         else:
             load_scenario(path)
             scenarios += 1
-    assert controllers == 11 and scenarios >= 12  # 8 laws + 3 baselines; 5 + 7 in suite/
+    assert controllers == 17 and scenarios >= 14  # EP07: 8 laws + 3 baselines, rig: 6; 7 + 7 in suite/

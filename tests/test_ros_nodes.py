@@ -2,7 +2,6 @@
 and against this test acting as the vehicle-bus gateway."""
 
 import math
-import shutil
 import signal
 import time
 
@@ -26,7 +25,7 @@ def ros(tmp_path):
     harness.close()
 
 
-def short_scenario(tmp_path, duration_s: float, **extra) -> "Path":
+def short_scenario(tmp_path, duration_s: float, **extra):
     doc = yaml.safe_load((CONFIG / "ep07_sec3.yaml").read_text())
     doc["railslip_simulator"]["ros__parameters"].update(duration_s=duration_s, **extra)
     path = tmp_path / "scenario.yaml"
@@ -70,10 +69,22 @@ def _feed(ros, start_k, n, **sample):
     return start_k + n
 
 
+def _prime(ros, timeout_s=20.0):
+    """Feed samples until the first command comes back: discovery of every endpoint done.
+    Returns the next free sample index; the commands of the priming are cleared."""
+    k, end = 1, time.monotonic() + timeout_s
+    while not ros.commands:
+        assert time.monotonic() < end, "the controller never answered"
+        k = _feed(ros, k, 5)
+    ros.commands.clear()
+    ros.states.clear()
+    return k
+
+
 def test_parameters_through_the_set_parameters_service(ros):
     ctl = ros.start("railslip_control.controller_node", CONFIG / "ep07_theorem3.yaml", "start_enabled:=true")
     ros.wait_for_controller()
-    k = _feed(ros, 1, 50)
+    k = _feed(ros, _prime(ros), 50)
     assert max(abs(c[2]) for c in ros.commands) > 1000.0
     # valid: a torque limit of 1 kN m takes effect at the next step
     (result,) = ros.set_parameters({"limits.torque_max_nm": 1000.0})
@@ -103,7 +114,7 @@ def test_parameters_through_the_set_parameters_service(ros):
 def test_disabled_controller_publishes_zero_until_enabled(ros):
     ros.start("railslip_control.controller_node", CONFIG / "ep07_theorem3.yaml")
     ros.wait_for_controller()
-    k = _feed(ros, 1, 20)
+    k = _feed(ros, _prime(ros), 20)
     assert ros.commands and all(c[2] == 0.0 for c in ros.commands)
     assert ros.states[-1]["status_code"] == CODES["disabled"]
     assert ros.enable(True).success
@@ -115,7 +126,7 @@ def test_disabled_controller_publishes_zero_until_enabled(ros):
 def test_bad_input_is_rejected_counted_and_never_acted_on(ros):
     ros.start("railslip_control.controller_node", CONFIG / "ep07_theorem3.yaml", "start_enabled:=true")
     ros.wait_for_controller()
-    k = _feed(ros, 1, 30)
+    k = _feed(ros, _prime(ros), 30)
     assert ros.states[-1]["status_code"] in (CODES["tracking"], CODES["saturated"])
 
     def steps_since(mark):  # states of control steps (the watchdog publishes states of its own)
@@ -177,3 +188,13 @@ def test_watchdog_ramps_torque_to_zero_when_the_simulator_dies(ros, tmp_path):
     assert all(b <= a for a, b in zip(magnitudes, magnitudes[1:]))
     ros.spin_until(lambda: any("no wheel_speed" in d.message for d in ros.diagnostics), 3.0, "diagnosis")
     assert ctl.poll() is None
+
+
+@pytest.mark.parametrize("law", ["pi_slip", "readhesion", "sliding_mode"])
+def test_the_node_runs_the_baselines_too(ros, law):
+    ros.start("railslip_control.controller_node", CONFIG / f"ep07_{law}.yaml", "start_enabled:=true")
+    ros.wait_for_controller()
+    _feed(ros, _prime(ros), 30)
+    assert len(ros.commands) >= 20
+    assert all(math.isfinite(c[2]) for c in ros.commands) and any(c[2] != 0.0 for c in ros.commands)
+    assert ros.states[-1]["status_code"] in (CODES["tracking"], CODES["saturated"])
