@@ -2,6 +2,7 @@
 
 One sample of :meth:`AdaptiveSlipController.step` (sampling period dt_s):
 
+0. Optionally low-pass the measured vehicle velocity (``Gains.velocity_filter_hz``).
 1. Check the inputs. Non-finite values, or |v| outside the band v_min < |v| < v_max of Sec. 2.2,
    put the controller in a guard mode: adaptation frozen, the command ramped (at
    ``torque_ramp_nm_s``) to the guard torque (to 0 on non-finite input). No slip is computed,
@@ -144,6 +145,7 @@ class AdaptiveSlipController(SlipLaw):
         self.theta = [1.0, 1.0, 1.0]  # theta_f = [c_mu, c_f1, c_f2], Sec. 2.2: start at 1
         self.a = [1.0, 1.0]  # a = [a_1, a_2] of (28): 1 when tau_0, gamma_0 are exact
         self.xi_f = (math.nan, math.nan, math.nan)
+        self.velocity_filtered = math.nan
 
     @property
     def filter_state(self) -> float:
@@ -156,6 +158,13 @@ class AdaptiveSlipController(SlipLaw):
         if status is not None:
             return self._ramp(status, s_d, dt_s)
         g = self.gains
+        if g.velocity_filter_hz > 0.0:  # optional low-pass on the measured velocity (Gains)
+            if not self._in_band or not math.isfinite(self.velocity_filtered):
+                self.velocity_filtered = v_m_s
+            else:
+                self.velocity_filtered += (1.0 - math.exp(-2.0 * math.pi * g.velocity_filter_hz * dt_s)) * (
+                    v_m_s - self.velocity_filtered)
+            v_m_s = self.velocity_filtered
         s = slip(omega_rad_s, v_m_s, self.model.wheel_radius_m)
         e, xi, t_nd, alpha = self.tracking.outer(
             self.theta, g.k, s, omega_rad_s, v_m_s, accel_m_s2, s_d, s_d_rate_1_s)

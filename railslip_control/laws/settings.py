@@ -59,6 +59,11 @@ class Gains:
         loop's bandwidth (~ sqrt(Gamma) |xi_f|) grows like 1/v as the vehicle slows and the loop
         goes unstable at low speed; the scaling keeps it speed-independent, the same as in the
         slip-velocity laws (48), where xi_f does not carry 1/v. No effect on Theorems 4-6.
+    velocity_filter_hz : float
+        Cut-off [Hz] of a first-order low-pass on the measured vehicle velocity before slip is
+        computed; 0 (default) uses the measurement as it is. The vehicle velocity changes slowly
+        (|dv/dt| ~ 3 m/s^2 here), so 20-50 Hz costs ~0.001 of slip on clean data and halves the
+        slip error under white velocity noise (README, scenario suite).
     tau0_s : float
         tau_0 [s], nominal torque-generation time constant of (5)/(27).
     gamma0 : float
@@ -75,6 +80,7 @@ class Gains:
     derivative_filter_rad_s: float = 1000.0
     torque_error_scale_nm: float = 1000.0
     adaptation_reference_speed_m_s: float = 0.0
+    velocity_filter_hz: float = 0.0
     tau0_s: float = 0.2
     gamma0: float = 1.0
 
@@ -88,7 +94,7 @@ class Gains:
             ("k", "k_t", "k_ft", "gamma", "upsilon", "beta", "derivative_filter_rad_s",
              "torque_error_scale_nm", "tau0_s", "gamma0"),
         )
-        check_positive(self, ("sigma", "adaptation_reference_speed_m_s"), allow_zero=True)
+        check_positive(self, ("sigma", "adaptation_reference_speed_m_s", "velocity_filter_hz"), allow_zero=True)
 
     @property
     def p1(self) -> float:
