@@ -89,10 +89,12 @@ def test_parameters_through_the_set_parameters_service(ros):
     # valid: a torque limit of 1 kN m takes effect at the next step
     (result,) = ros.set_parameters({"limits.torque_max_nm": 1000.0})
     assert result.successful, result.reason
-    mark = len(ros.commands)
+    first_after = k  # every sample from here on is stepped after the update
     k = _feed(ros, k, 50)
-    after = [c[2] for c in ros.commands[mark:]]
-    assert after and all(abs(t) <= 1000.0 for t in after)
+    last = (k - 1) * PERIOD_NS
+    ros.spin_until(lambda: any(c[1] == last for c in ros.commands), 10.0, "the answer to the last sample")
+    after = [c[2] for c in ros.commands if c[1] >= first_after * PERIOD_NS]
+    assert len(after) >= 40 and all(abs(t) <= 1000.0 for t in after)
     assert ros.states[-1]["status_code"] == CODES["saturated"]
     # invalid: rejected with the reason, nothing changed
     (result,) = ros.set_parameters({"gains.k": -1.0})  # outside the declared range
@@ -105,9 +107,12 @@ def test_parameters_through_the_set_parameters_service(ros):
     (result,) = ros.set_parameters({"law": "theorem1"})
     assert not result.successful and "read-only" in result.reason.lower()
     assert ros.get_parameter("law") == "theorem3"
-    mark = len(ros.commands)
-    _feed(ros, k, 30)
-    assert all(abs(c[2]) <= 1000.0 for c in ros.commands[mark:])  # the valid update still holds
+    first_after = k
+    k = _feed(ros, k, 30)
+    last = (k - 1) * PERIOD_NS
+    ros.spin_until(lambda: any(c[1] == last for c in ros.commands), 10.0, "the answer to the last sample")
+    later = [c[2] for c in ros.commands if c[1] >= first_after * PERIOD_NS]
+    assert later and all(abs(t) <= 1000.0 for t in later)  # the valid update still holds
     assert ctl.poll() is None
 
 
