@@ -15,6 +15,9 @@ from railslip_sim.ros_experiment import run_ros
 from ros_harness import RosHarness, next_domain_id
 
 PERIOD_NS = 1_000_000
+# The gateway tests pause between batches of samples: a 0.5 s watchdog keeps it out of the way
+# there (the watchdog test below uses the shipped 0.1 s).
+GATEWAY = ("watchdog_timeout_s:=0.5",)
 CODES = C.STATUS_CODES
 
 
@@ -82,7 +85,8 @@ def _prime(ros, timeout_s=20.0):
 
 
 def test_parameters_through_the_set_parameters_service(ros):
-    ctl = ros.start("railslip_control.controller_node", CONFIG / "ep07_theorem3.yaml", "start_enabled:=true")
+    ctl = ros.start("railslip_control.controller_node", CONFIG / "ep07_theorem3.yaml", "start_enabled:=true",
+                    *GATEWAY)
     ros.wait_for_controller()
     k = _feed(ros, _prime(ros), 50)
     assert max(abs(c[2]) for c in ros.commands) > 1000.0
@@ -117,7 +121,7 @@ def test_parameters_through_the_set_parameters_service(ros):
 
 
 def test_disabled_controller_publishes_zero_until_enabled(ros):
-    ros.start("railslip_control.controller_node", CONFIG / "ep07_theorem3.yaml")
+    ros.start("railslip_control.controller_node", CONFIG / "ep07_theorem3.yaml", *GATEWAY)
     ros.wait_for_controller()
     k = _feed(ros, _prime(ros), 20)
     assert ros.commands and all(c[2] == 0.0 for c in ros.commands)
@@ -129,7 +133,8 @@ def test_disabled_controller_publishes_zero_until_enabled(ros):
 
 
 def test_bad_input_is_rejected_counted_and_never_acted_on(ros):
-    ros.start("railslip_control.controller_node", CONFIG / "ep07_theorem3.yaml", "start_enabled:=true")
+    ros.start("railslip_control.controller_node", CONFIG / "ep07_theorem3.yaml", "start_enabled:=true",
+                    *GATEWAY)
     ros.wait_for_controller()
     k = _feed(ros, _prime(ros), 30)
     assert ros.states[-1]["status_code"] in (CODES["tracking"], CODES["saturated"])
@@ -197,7 +202,7 @@ def test_watchdog_ramps_torque_to_zero_when_the_simulator_dies(ros, tmp_path):
 
 @pytest.mark.parametrize("law", ["pi_slip", "readhesion", "sliding_mode"])
 def test_the_node_runs_the_baselines_too(ros, law):
-    ros.start("railslip_control.controller_node", CONFIG / f"ep07_{law}.yaml", "start_enabled:=true")
+    ros.start("railslip_control.controller_node", CONFIG / f"ep07_{law}.yaml", "start_enabled:=true", *GATEWAY)
     ros.wait_for_controller()
     _feed(ros, _prime(ros), 30)
     assert len(ros.commands) >= 20
