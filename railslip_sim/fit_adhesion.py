@@ -170,20 +170,19 @@ def main(argv: list[str] | None = None) -> int:
     try:
         if args.curve:
             slip, mu = curve_samples(*args.curve)
-            label, monotone = f"samples of (59) with mu_max, s_max, kappa = {args.curve}", True
+            label = f"samples of (59) with mu_max, s_max, kappa = {args.curve}"
         elif args.csv:
             slip, mu = read_csv(args.csv)
-            label, monotone = str(args.csv), True
+            label = str(args.csv)
         else:
             slip, mu = bag_samples(args.bag, load_params_file(args.controller))
-            label, monotone = f"the bag {args.bag}", True  # bin means come out in slip order
+            label = f"the bag {args.bag}"  # bin means come out in slip order, as the check wants
 
         def progress(epoch, rms):
             if epoch % 25 == 0:
                 print(f"epoch {epoch:4d}: RMS {rms:.5f}", file=sys.stderr)
 
-        result = train_tsk(slip, mu, rules=args.rules, max_epochs=args.max_epochs, require_monotone=monotone,
-                           progress=progress)
+        result = train_tsk(slip, mu, rules=args.rules, max_epochs=args.max_epochs, progress=progress)
     except (ValueError, BagError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2

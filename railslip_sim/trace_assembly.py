@@ -13,7 +13,6 @@ import math
 
 import numpy as np
 
-from railslip_msgs_py.names import CONTROLLER_STATE_FIELDS, GROUND_TRUTH_FIELDS
 
 # trace name <- (stream, field)
 _FROM_TRUTH = {
@@ -66,9 +65,3 @@ class TraceAssembler:
         out["tracking"] = np.isin(out["status_code"], (1.0, 2.0)).astype(float)
         return out
 
-
-def check_fields(values: dict[str, float], stream: str) -> None:
-    expected = GROUND_TRUTH_FIELDS if stream == "ground_truth" else CONTROLLER_STATE_FIELDS
-    missing = [f for f in expected if f not in values]
-    if missing:
-        raise ValueError(f"{stream} lacks field(s) {', '.join(missing)}")

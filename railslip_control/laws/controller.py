@@ -41,7 +41,8 @@ class SlipLaw:
     ``step(omega_rad_s, v_m_s, torque_nm, s_d, dt_s, accel_m_s2=0, s_d_rate_1_s=0) -> T_z``
     with omega the wheel speed, v the vehicle velocity, torque_nm the actual motor torque T_N
     (from the current), s_d the desired slip, returning the torque command T_z [N m].
-    After a step, ``status`` and the attributes listed in :meth:`snapshot` describe it.
+    After a step, ``status``, ``s``, ``s_d``, ``error``, ``t_nd``, ``torque_error`` and
+    ``command_nm`` describe it (ControllerCore publishes them as controller_state).
     """
 
     name = "law"
@@ -101,11 +102,6 @@ class SlipLaw:
             return -t_max, True
         return t_z, False
 
-    def snapshot(self) -> dict[str, float | str]:
-        return {
-            "status": self.status, "s": self.s, "s_d": self.s_d, "error": self.error,
-            "t_nd_nm": self.t_nd, "torque_error_nm": self.torque_error, "command_nm": self.command_nm,
-        }
 
 
 class AdaptiveSlipController(SlipLaw):
@@ -191,12 +187,3 @@ class AdaptiveSlipController(SlipLaw):
         self.command_nm = t_z
         self.status = SATURATED if saturated else TRACKING
         return t_z
-
-    def snapshot(self) -> dict[str, float | str]:
-        snap = super().snapshot()
-        snap.update({
-            "filter_state_nm": self.filter_state,
-            "c_mu": self.theta[0], "c_f1": self.theta[1], "c_f2": self.theta[2],
-            "a_1": self.a[0], "a_2": self.a[1],
-        })
-        return snap

@@ -10,7 +10,7 @@ dimensionless.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 
 
 def check_positive(obj: object, names: tuple[str, ...], allow_zero: bool = False) -> None:
@@ -138,8 +138,3 @@ class Limits:
             raise ValueError(f"Limits: v_max_m_s ({self.v_max_m_s}) must exceed v_min_m_s ({self.v_min_m_s})")
         if self.guard_torque_nm > self.torque_max_nm:
             raise ValueError("Limits.guard_torque_nm must not exceed torque_max_nm")
-
-
-def field_names(cls: type) -> tuple[str, ...]:
-    """Names of a settings dataclass's fields, in declaration order."""
-    return tuple(f.name for f in fields(cls))
