@@ -18,10 +18,11 @@ mu_0 of eq. (8)) use this class; any object with ``mu(s) -> float`` and
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
+
+from railslip_control.checks import check_positive
 
 
 @dataclass(frozen=True)
@@ -43,10 +44,7 @@ class AdhesionCurve59:
     kappa: float = 2.0
 
     def __post_init__(self) -> None:
-        for name in ("mu_max", "s_max", "kappa"):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value > 0.0):
-                raise ValueError(f"AdhesionCurve59.{name} must be finite and > 0, got {value!r}")
+        check_positive(self, ("mu_max", "s_max", "kappa"))
 
     def mu(self, s: float) -> float:
         """mu_a(s) for one slip value; odd in s (eq. (59) and Sec. 2.1)."""

@@ -12,8 +12,9 @@ All maps return the torque at the wheel [N m]: motor air-gap torque times the ge
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
+
+from railslip_control.checks import check_positive
 
 MOTOR_TYPES = ("linear", "pmsm")
 
@@ -32,10 +33,7 @@ class CurrentToTorque:
     def __post_init__(self) -> None:
         if self.motor_type not in MOTOR_TYPES:
             raise ValueError(f"motor.type must be one of {MOTOR_TYPES}, got {self.motor_type!r}")
-        for name in ("torque_constant_nm_a", "flux_linkage_wb", "gear_ratio", "gear_efficiency"):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value > 0.0):
-                raise ValueError(f"motor.{name} must be finite and > 0, got {value!r}")
+        check_positive(self, ("torque_constant_nm_a", "flux_linkage_wb", "gear_ratio", "gear_efficiency"))
         if self.pole_pairs < 1:
             raise ValueError(f"motor.pole_pairs must be >= 1, got {self.pole_pairs!r}")
 

@@ -28,6 +28,7 @@ from dataclasses import dataclass, field
 from typing import Protocol
 
 from railslip_control.adhesion import AdhesionCurve59
+from railslip_control.checks import check_positive
 
 STANDARD_GRAVITY_M_S2 = 9.80665
 
@@ -75,10 +76,7 @@ class NominalModel:
     resistance_constant_n: float = 0.0
 
     def __post_init__(self) -> None:
-        for name in ("wheel_radius_m", "wheel_inertia_kg_m2", "mass_kg"):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value > 0.0):
-                raise ValueError(f"NominalModel.{name} must be finite and > 0, got {value!r}")
+        check_positive(self, ("wheel_radius_m", "wheel_inertia_kg_m2", "mass_kg"))
         if self.normal_force_n is not None and not (
             math.isfinite(self.normal_force_n) and self.normal_force_n > 0.0
         ):

@@ -62,6 +62,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from railslip_control.adhesion import AdhesionCurve59
+from railslip_control.checks import check_positive
 from railslip_control.nominal_models import STANDARD_GRAVITY_M_S2
 from railslip_sim.lookup_table import OddLookupTable
 
@@ -112,15 +113,10 @@ class EP07BogieParams:
     plant_step_s: float = 1e-4
 
     def __post_init__(self) -> None:
-        for name in ("mass_kg", "wheel_inertia_kg_m2", "wheel_radius_m", "torque_gain",
-                     "slip_regularisation_m_s", "plant_step_s"):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value > 0.0):
-                raise ValueError(f"EP07BogieParams.{name} must be finite and > 0, got {value!r}")
-        for name in ("normal_force_oscillation", "normal_force_frequency_hz", "torque_lag_s"):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value >= 0.0):
-                raise ValueError(f"EP07BogieParams.{name} must be finite and >= 0, got {value!r}")
+        check_positive(self, ("mass_kg", "wheel_inertia_kg_m2", "wheel_radius_m", "torque_gain",
+                              "slip_regularisation_m_s", "plant_step_s"))
+        check_positive(self, ("normal_force_oscillation", "normal_force_frequency_hz", "torque_lag_s"),
+                       allow_zero=True)
         if self.normal_force_oscillation >= 1.0:
             raise ValueError("EP07BogieParams.normal_force_oscillation must be < 1")
         if self.speed_dependence not in (NO_SPEED_DEPENDENCE, CURTIUS_KNIFFLER):
@@ -186,11 +182,8 @@ class SensorModel:
     accel_noise_m_s2: float = 0.0
 
     def __post_init__(self) -> None:
-        for f in ("velocity_noise_m_s", "velocity_noise_relative", "wheel_speed_noise_rad_s",
-                  "wheel_speed_quantum_rad_s", "accel_noise_m_s2"):
-            value = getattr(self, f)
-            if not (math.isfinite(value) and value >= 0.0):
-                raise ValueError(f"SensorModel.{f} must be finite and >= 0, got {value!r}")
+        check_positive(self, ("velocity_noise_m_s", "velocity_noise_relative", "wheel_speed_noise_rad_s",
+                              "wheel_speed_quantum_rad_s", "accel_noise_m_s2"), allow_zero=True)
 
 
 @dataclass(frozen=True)

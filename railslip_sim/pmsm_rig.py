@@ -61,6 +61,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from railslip_control.adhesion import AdhesionCurve59
+from railslip_control.checks import check_positive
 from railslip_sim.ep07_bogie import Measurement, Truth
 
 
@@ -94,13 +95,10 @@ class PMSMRigParams:
     plant_step_s: float = 1e-5
 
     def __post_init__(self) -> None:
-        for name in ("flux_linkage_wb", "inductance_d_h", "inductance_q_h", "stator_resistance_ohm",
-                     "dc_link_v", "current_limit_a", "current_loop_bandwidth_rad_s", "driving_radius_m",
-                     "receiving_radius_m", "driving_inertia_kg_m2", "receiving_inertia_kg_m2",
-                     "normal_force_n", "slip_regularisation_m_s", "plant_step_s"):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value > 0.0):
-                raise ValueError(f"PMSMRigParams.{name} must be finite and > 0, got {value!r}")
+        check_positive(self, ("flux_linkage_wb", "inductance_d_h", "inductance_q_h", "stator_resistance_ohm",
+                              "dc_link_v", "current_limit_a", "current_loop_bandwidth_rad_s", "driving_radius_m",
+                              "receiving_radius_m", "driving_inertia_kg_m2", "receiving_inertia_kg_m2",
+                              "normal_force_n", "slip_regularisation_m_s", "plant_step_s"))
         if self.load_mode not in ("torque", "speed"):
             raise ValueError(f"PMSMRigParams.load_mode must be 'torque' or 'speed', got {self.load_mode!r}")
         if self.pole_pairs < 1:

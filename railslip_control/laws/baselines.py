@@ -21,8 +21,9 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from railslip_control.checks import check_positive
 from railslip_control.laws.controller import SATURATED, TRACKING, SlipLaw
-from railslip_control.laws.settings import Limits, check_positive
+from railslip_control.laws.settings import Limits
 from railslip_control.nominal_models import NominalModel, slip, xi_f_slip
 
 

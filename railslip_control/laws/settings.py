@@ -9,19 +9,9 @@ dimensionless.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
-
-def check_positive(obj: object, names: tuple[str, ...], allow_zero: bool = False) -> None:
-    for name in names:
-        value = getattr(obj, name)
-        values = value if isinstance(value, tuple) else (value,)
-        for item in values:
-            ok = math.isfinite(item) and (item >= 0.0 if allow_zero else item > 0.0)
-            if not ok:
-                bound = ">= 0" if allow_zero else "> 0"
-                raise ValueError(f"{type(obj).__name__}.{name} must be finite and {bound}, got {value!r}")
+from railslip_control.checks import check_positive
 
 
 @dataclass(frozen=True)
