@@ -134,13 +134,16 @@ class BagWriter:
         self.closed = False
         self._guard(lambda: self._writer.start(profile="ros2", library="railslip"))
 
+    def _failure(self, exc: OSError) -> BagError:
+        reason = "the disk is full" if exc.errno == errno.ENOSPC else exc.strerror
+        return BagError(f"writing {self.mcap_path} failed: {reason}; the complete chunks written so far "
+                        f"stay readable")
+
     def _guard(self, action):
         try:
             return action()
         except OSError as exc:
-            reason = "the disk is full" if exc.errno == errno.ENOSPC else exc.strerror
-            raise BagError(f"writing {self.mcap_path} failed: {reason}; the complete chunks written "
-                           f"so far stay readable") from None
+            raise self._failure(exc) from None
 
     def add_topic(self, name: str, type_name: str, offered_qos: list[dict], type_hash: str = "") -> None:
         if name in self.topics:
@@ -156,9 +159,11 @@ class BagWriter:
 
     def write(self, topic: str, log_time_ns: int, data: bytes, publish_time_ns: int | None = None) -> None:
         t = self.topics[topic]
-        self._guard(lambda: self._writer.add_message(
-            channel_id=t.channel_id, log_time=log_time_ns, data=data,
-            publish_time=log_time_ns if publish_time_ns is None else publish_time_ns, sequence=t.count))
+        try:  # the recorder's hot path: no closure per message
+            self._writer.add_message(t.channel_id, log_time_ns, data,
+                                     log_time_ns if publish_time_ns is None else publish_time_ns, t.count)
+        except OSError as exc:
+            raise self._failure(exc) from None
         t.count += 1
         if self.start_ns is None or log_time_ns < self.start_ns:
             self.start_ns = log_time_ns
