@@ -143,10 +143,15 @@ def main(args: list[str] | None = None) -> int:
         code = 2
     finally:
         if node is not None:
-            node.close()
+            node.close()  # the bag first: nothing after this may cost the recording
             code = 2 if node.failed else code
-            node.destroy_node()
-        rclpy.try_shutdown()
+            try:
+                node.destroy_node()
+                rclpy.try_shutdown()
+            except Exception as exc:  # a signal that lands in rclpy's own teardown
+                print(f"railslip_recorder: teardown after the bag was closed: {exc!r}", file=sys.stderr)
+        else:
+            rclpy.try_shutdown()
     return code
 
 
