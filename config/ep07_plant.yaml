@@ -14,3 +14,5 @@
       torque_gain: 1.0
       adhesion: {mu_max: 0.34, s_max: 0.096, kappa: 2.0}
       speed_dependence: none
+      slip_velocity_floor: 0.4
+      slip_velocity_decay_s_m: 0.5

@@ -38,10 +38,10 @@ class PeakSeekingSettings:
     mode: str = FIXED
     bandwidth_rad_s: float = 200.0  # observer poles p [rad/s]
     dither: float = 0.004  # a [-]
-    dither_hz: float = 4.0  # f [Hz]
-    gain: float = 0.2  # k [1/s per unit slope]
+    dither_hz: float = 8.0  # f [Hz]
+    gain: float = 0.5  # k [1/s per unit slope]
     slope_margin: float = 0.0  # g_margin [-]
-    rate_1_s: float = 0.05  # |ds*/dt| limit [1/s]
+    rate_1_s: float = 0.1  # |ds*/dt| limit [1/s]
     s_min: float = 0.02
     s_max: float = 0.2
 

@@ -145,7 +145,78 @@ class _Scheduled:
         return self.law.step(omega_rad_s, v_m_s, torque_nm, s_d, dt_s, accel_m_s2, s_d_rate_1_s)
 
 
-REFERENCES = ("bang_bang_bound",)
+class _OracleReference:
+    """The reference half of the exact-model oracle (non-realisable): it hands the law the slip at
+    the true maximum of the rail's curve now, sign(s_d) s*(v, t) (:meth:`EP07BogieParams.peak`:
+    s_max of (59), or the moving peak of the polach_type curve), read from the plant. Stands where
+    the supervisor stands in :func:`run_closed_loop`, so the traces' ``reference_slip`` is it."""
+
+    state_code = math.nan
+
+    def __init__(self, plant) -> None:
+        self.plant = plant
+        self._last = math.nan
+
+    def step(self, s, s_rate_1_s, s_d, s_d_rate_1_s, dt_s, omega_rad_s=math.nan, torque_nm=math.nan):
+        p = self.plant.params
+        sign = 1.0 if s_d >= 0.0 else -1.0
+        ref = sign * p.peak(p.curve_at(self.plant.t_s), self.plant.x[1])[0]
+        rate = 0.0 if not math.isfinite(self._last) else (ref - self._last) / dt_s
+        self._last = ref
+        return ref, (rate if abs(rate) < 1.0 else 0.0)  # a rail change is a step, not a rate
+
+
+class _ExactModelOracle:
+    """The law half of the exact-model oracle (non-realisable): it reads the plant's true state
+    (omega, v, T_N), its rail curve, N(t), T_f, F_f, tau and gamma, and linearises the slip
+    dynamics exactly (from (1), (2), (4))::
+
+        ds/dt = a(x) + b T_N,   b = R/(J v),
+        a(x)  = -(R/(J v)) (R F_a + T_f) - (1 + s)(F_a - F_f)/(M v)
+        T_N*  = (ds_ref/dt - a(x) - k_s (s - s_ref)) / b            clipped to +-gamma T_max
+        T_z   = (T_N + tau (dT_N*/dt - k_T (T_N - T_N*))) / gamma   clipped to +-T_max (lag (5))
+
+    with dT_N*/dt the backward difference over the period (a rail change is a step of T_N*, so the
+    first period on a worse rail commands the full cut, as the bang-bang bound does). Gains k_s,
+    k_T [1/s] are the best of a small grid on the four tau = 0.3 s drops (docs/adhesion_loss.md).
+    Outside 0.5 m/s < |v| it commands 0. It offers what :func:`run_closed_loop` reads of a law."""
+
+    uses_acceleration = False
+
+    def __init__(self, plant, model, torque_max_nm: float, k_s: float = 40.0, k_t: float = 20.0) -> None:
+        self.plant, self.model, self.torque_max_nm = plant, model, torque_max_nm
+        self.k_s, self.k_t = k_s, k_t
+        self.t_nd = math.nan
+        self.status = "tracking"
+        self._t_nd_prev = math.nan
+
+    def adaptive_state(self):
+        return (math.nan,) * 6
+
+    def step(self, omega_rad_s, v_m_s, torque_nm, s_d, dt_s, accel_m_s2=0.0, s_d_rate_1_s=0.0):
+        plant = self.plant
+        p = plant.params
+        omega, v, t_n = plant.x[0], plant.x[1], plant.x[2]
+        if abs(v) <= 0.5:
+            self._t_nd_prev, self.status = math.nan, "below_band"
+            return 0.0
+        r, j, m = p.wheel_radius_m, p.wheel_inertia_kg_m2, p.mass_kg
+        s = (omega * r - v) / v
+        f_a = p.mu(p.curve_at(plant.t_s), s, v) * p.normal_force(plant.t_s)
+        b = r / (j * v)
+        a = -b * (r * f_a + p.friction(omega)) - (1.0 + s) * (f_a - p.resistance(v)) / (m * v)
+        limit = self.torque_max_nm
+        t_nd = (s_d_rate_1_s - a - self.k_s * (s - s_d)) / b
+        t_nd = max(-p.torque_gain * limit, min(p.torque_gain * limit, t_nd))
+        rate = 0.0 if not math.isfinite(self._t_nd_prev) else (t_nd - self._t_nd_prev) / dt_s
+        self._t_nd_prev = self.t_nd = t_nd
+        t_z = (t_n + p.torque_lag_s * (rate - self.k_t * (t_n - t_nd))) / p.torque_gain
+        clipped = max(-limit, min(limit, t_z))
+        self.status = "saturated" if clipped != t_z else "tracking"
+        return clipped
+
+
+REFERENCES = ("bang_bang_bound", "exact_model_oracle")
 REPORT_LAWS = ("theorem3", "theorem6", "theorem3_cfb", "theorem6_cfb", "theorem3_cfb+peak_seeking")
 
 
@@ -153,7 +224,8 @@ def run_row(name: str, scenario, config_dir):
     """Traces of one law (``config/ep07_<name>.yaml``, ``config/fast_drive/`` for the ``*_fast_drive``
     scenarios; with its estimator and supervisor) or of a
     reference (``REFERENCES``: the bang-bang bound, after the cut the saturation-aware Theorem 3
-    told the exact plant, supervisor off) on one scenario file."""
+    told the exact plant, supervisor off; the exact-model oracle, :class:`_ExactModelOracle`
+    tracking :class:`_OracleReference`) on one scenario file."""
     from railslip_control.runtime.parameters import load_params_file, make_estimator, make_law, make_supervisor
     from railslip_sim.scenarios.loader import load_scenario
     from railslip_sim.scenarios.runner import run_closed_loop
@@ -161,6 +233,13 @@ def run_row(name: str, scenario, config_dir):
     cfg = load_scenario(scenario)
     if Path(scenario).stem.endswith("_fast_drive") and (config_dir / "fast_drive").is_dir():
         config_dir = config_dir / "fast_drive"  # the drive-matched gains (tau_0 = 0.033 s)
+    if name == "exact_model_oracle":
+        values = load_params_file(config_dir / "ep07_theorem3_cfb.yaml")
+        plant = cfg.make_plant()
+        law = make_law(values)
+        oracle = _ExactModelOracle(plant, law.model, law.limits.torque_max_nm)
+        return run_closed_loop(plant, oracle, cfg.scenario, estimator=make_estimator(values),
+                               supervisor=_OracleReference(plant)), cfg
     if name in REFERENCES:
         values = {**load_params_file(config_dir / "ep07_theorem3_cfb.yaml"), "supervisor.enabled": False}
         law = _Scheduled(make_law(values), cfg.plant, cfg.scenario.control_period_s, name == "bang_bang_bound")

@@ -146,13 +146,13 @@ def ep07_pack(params, curve):
     """(pv, friction samples, resistance samples) for ep07_rk4, or None if the kernel does not
     know these parameters (tables that are not OddLookupTables, a curve that is not eq. (59))."""
     from railslip_control.models.adhesion import AdhesionCurve59
-    from railslip_sim.plants.ep07_bogie import CURTIUS_KNIFFLER
+    from railslip_sim.plants.ep07_bogie import CURTIUS_KNIFFLER, NO_SPEED_DEPENDENCE
     from railslip_sim.plants.lookup_table import OddLookupTable
 
     p = params
     if not (type(p.friction) is OddLookupTable and type(p.resistance) is OddLookupTable
-            and type(curve) is AdhesionCurve59):
-        return None
+            and type(curve) is AdhesionCurve59 and p.speed_dependence in (NO_SPEED_DEPENDENCE, CURTIUS_KNIFFLER)):
+        return None  # e.g. the polach_type speed dependence: the pure Python integrates it
     pv = np.array([p.wheel_radius_m, p.wheel_inertia_kg_m2, p.mass_kg, p.n0, p.normal_force_oscillation,
                    p.normal_force_frequency_hz, p.torque_lag_s, p.torque_gain, curve.mu_max, curve.s_max,
                    curve.kappa, 1.0 if p.speed_dependence == CURTIUS_KNIFFLER else 0.0,

@@ -44,6 +44,14 @@ Sec. 3 data and the "about 20 %" plant/model mismatch (defaults of :class:`EP07B
   (15 % below its 0.4). Optional speed dependence (``speed_dependence="curtius_kniffler"``):
   μ_max scaled by (7.5/(V+44) + 0.161)/(7.5/44 + 0.161), V in km/h, the Curtius-Kniffler
   adhesion limit, so that μ falls with speed as in the paper's Fig. 1.
+  ``speed_dependence="polach_type"`` (beyond the paper, issue 14): μ_a(s) of (59) times a
+  friction coefficient that falls with the slip velocity w = |s v|, as in Polach's model
+  (O. Polach, "Creep forces in simulations of traction vehicles running on adhesion limit",
+  Wear 258, 2005: μ = μ_0 ((1 - A) exp(-B w) + A)), with our own constants A =
+  ``slip_velocity_floor`` (0.4) and B = ``slip_velocity_decay_s_m`` (0.5 s/m). The product's
+  peak slip moves with speed (for μ_max 0.4, s_max 0.12: s* 0.104 at 5 m/s, 0.095 at 10 m/s,
+  0.085 at 20 m/s) and so does its maximum; the truth's available force is that moving maximum
+  (:meth:`EP07BogieParams.peak`, found numerically).
 - T_f: 24 ω N m (20 % above the controller's 20 ω), as a look-up table.
 - F_f: 1.2 (150 v + 6 v^2) N (20 % above the controller's), as a look-up table.
 - τ = 0.3 s, γ = 1 (unknown to the controller).
@@ -76,6 +84,8 @@ __all__ = ["EP07Bogie", "EP07BogieParams", "Measurement", "RailChange", "SensorM
 
 NO_SPEED_DEPENDENCE = "none"
 CURTIUS_KNIFFLER = "curtius_kniffler"
+POLACH_TYPE = "polach_type"
+SPEED_DEPENDENCES = (NO_SPEED_DEPENDENCE, CURTIUS_KNIFFLER, POLACH_TYPE)
 _CK_AT_REST = 7.5 / 44.0 + 0.161
 
 
@@ -114,6 +124,8 @@ class EP07BogieParams:
     torque_gain: float = 1.0  # γ of (5)
     adhesion: AdhesionCurve59 = field(default_factory=lambda: AdhesionCurve59(0.34, 0.096, 2.0))
     speed_dependence: str = NO_SPEED_DEPENDENCE
+    slip_velocity_floor: float = 0.4  # A of the polach_type dependence [-], in [0, 1]
+    slip_velocity_decay_s_m: float = 0.5  # B of the polach_type dependence [s/m]
     rail_changes: tuple[RailChange, ...] = ()
     friction: OddLookupTable = field(default_factory=_friction_table)  # T_f(ω) [N m]
     resistance: OddLookupTable = field(default_factory=_resistance_table)  # F_f(v) [N]
@@ -127,10 +139,13 @@ class EP07BogieParams:
                        allow_zero=True)
         if self.normal_force_oscillation >= 1.0:
             raise ValueError("EP07BogieParams.normal_force_oscillation must be < 1")
-        if self.speed_dependence not in (NO_SPEED_DEPENDENCE, CURTIUS_KNIFFLER):
+        if self.speed_dependence not in SPEED_DEPENDENCES:
             raise ValueError(
-                f"EP07BogieParams.speed_dependence must be {NO_SPEED_DEPENDENCE!r} or "
-                f"{CURTIUS_KNIFFLER!r}, got {self.speed_dependence!r}")
+                f"EP07BogieParams.speed_dependence must be one of {', '.join(map(repr, SPEED_DEPENDENCES))}, "
+                f"got {self.speed_dependence!r}")
+        if not 0.0 <= self.slip_velocity_floor <= 1.0:
+            raise ValueError("EP07BogieParams.slip_velocity_floor must be in [0, 1]")
+        check_positive(self, ("slip_velocity_decay_s_m",), allow_zero=True)
         times = [c.t_s for c in self.rail_changes]
         if times != sorted(times):
             raise ValueError("EP07BogieParams.rail_changes must be in time order")
@@ -154,9 +169,39 @@ class EP07BogieParams:
         return curve
 
     def speed_factor(self, v_m_s: float) -> float:
+        """mu_max(v)/mu_max(0) of the Curtius-Kniffler dependence (1 for the others)."""
         if self.speed_dependence == CURTIUS_KNIFFLER:
             return curtius_kniffler_factor(v_m_s)
         return 1.0
+
+    def mu(self, curve: AdhesionCurve59, s: float, v_m_s: float) -> float:
+        """The rail's μ_a(s, v) [-]: (59) times the speed dependence (odd in s)."""
+        if self.speed_dependence == POLACH_TYPE:
+            a = self.slip_velocity_floor
+            return curve.mu(s) * ((1.0 - a) * math.exp(-self.slip_velocity_decay_s_m * abs(s * v_m_s)) + a)
+        return curve.mu(s) * self.speed_factor(v_m_s)
+
+    def peak(self, curve: AdhesionCurve59, v_m_s: float) -> tuple[float, float]:
+        """(slip at the maximum, the maximum) of μ_a(s, v) over s >= 0 at speed v: (s_max, μ_max
+        factor) in closed form, numerically (golden section, to 1e-7 in s) for polach_type, whose
+        peak lies in (0, s_max] because the factor falls with s."""
+        if self.speed_dependence != POLACH_TYPE:
+            return curve.s_max, curve.mu_max * self.speed_factor(v_m_s)
+        lo, hi = 0.0, curve.s_max
+        g = (math.sqrt(5.0) - 1.0) / 2.0
+        a, b = hi - g * (hi - lo), lo + g * (hi - lo)
+        fa, fb = self.mu(curve, a, v_m_s), self.mu(curve, b, v_m_s)
+        while hi - lo > 1e-7:
+            if fa < fb:
+                lo, a, fa = a, b, fb
+                b = lo + g * (hi - lo)
+                fb = self.mu(curve, b, v_m_s)
+            else:
+                hi, b, fb = b, a, fa
+                a = hi - g * (hi - lo)
+                fa = self.mu(curve, a, v_m_s)
+        s = 0.5 * (lo + hi)
+        return s, self.mu(curve, s, v_m_s)
 
     def slip(self, omega_rad_s: float, v_m_s: float) -> float:
         """Eq. (4) with the standstill regularisation of the datasheet [-]."""
@@ -169,7 +214,7 @@ def ep07_rhs(t_s: float, x, t_z: float, p: tuple[EP07BogieParams, AdhesionCurve5
     """Right-hand side of (1), (2), (5) and dx/dt = v; ``p`` = (params, the rail's curve now)."""
     params, curve = p
     omega, v, t_n = x[0], x[1], x[2]
-    f_a = curve.mu(params.slip(omega, v)) * params.speed_factor(v) * params.normal_force(t_s)
+    f_a = params.mu(curve, params.slip(omega, v), v) * params.normal_force(t_s)
     d_omega = (t_n - params.wheel_radius_m * f_a - params.friction(omega)) / params.wheel_inertia_kg_m2
     d_v = (f_a - params.resistance(v)) / params.mass_kg
     d_tn = (params.torque_gain * t_z - t_n) / params.torque_lag_s if params.torque_lag_s > 0.0 else 0.0
@@ -213,7 +258,7 @@ class EP07Bogie(IntegratedPlant):
         self.command_nm = float(torque_nm) / p.torque_gain
 
     def _mu(self, curve: AdhesionCurve59, s: float, v: float) -> float:
-        return curve.mu(s) * self.params.speed_factor(v)
+        return self.params.mu(curve, s, v)
 
     _packed: tuple | None = None  # (curve, compiled.ep07_pack(params, curve)) for compiled_rk4
 
@@ -262,13 +307,12 @@ class EP07Bogie(IntegratedPlant):
         omega, v = self.x[0], self.x[1]
         s = p.slip(omega, v)
         curve = p.curve_at(self.t_s)
-        factor = p.speed_factor(v)
-        mu = curve.mu(s) * factor
+        mu = p.mu(curve, s, v)
         n = p.normal_force(self.t_s)
         return Truth(
             t_s=self.t_s, wheel_speed_rad_s=omega, velocity_m_s=v, torque_nm=self.x[2], slip=s, mu=mu,
             adhesion_force_n=mu * n, normal_force_n=n,
-            available_force_n=curve.mu_max * factor * n, friction_torque_nm=p.friction(omega),
+            available_force_n=p.peak(curve, v)[1] * n, friction_torque_nm=p.friction(omega),
             resistance_force_n=p.resistance(v), distance_m=self.x[3])
 
 
@@ -278,7 +322,7 @@ def ideal_stopping_distance(plant_params: EP07BogieParams, v0: float, v_stop: fl
     p = plant_params
     v, x, t = abs(v0), 0.0, 0.0
     while v > v_stop:
-        force = p.curve_at(t).mu_max * p.speed_factor(v) * p.normal_force(t) + p.resistance(v)
+        force = p.peak(p.curve_at(t), v)[1] * p.normal_force(t) + p.resistance(v)
         v -= force / p.mass_kg * dt
         x += v * dt
         t += dt
@@ -288,7 +332,8 @@ def ideal_stopping_distance(plant_params: EP07BogieParams, v0: float, v_stop: fl
 # -- the plant's scenario parameters (``plant.*``) and its registry entry --------------------------
 _D = EP07BogieParams()
 _FLOATS = ("mass_kg", "wheel_inertia_kg_m2", "wheel_radius_m", "normal_force_oscillation",
-           "normal_force_frequency_hz", "torque_lag_s", "torque_gain")
+           "normal_force_frequency_hz", "torque_lag_s", "torque_gain", "slip_velocity_floor",
+           "slip_velocity_decay_s_m")
 
 PARAMETERS = (
     param("plant.mass_kg", _D.mass_kg, "kg", "M of (2), the bogie's mass", lo=0.0, lo_open=True),
@@ -304,8 +349,12 @@ PARAMETERS = (
     param("plant.adhesion.s_max", _D.adhesion.s_max, "-", "the rail's true s_max of (59)", lo=0.0, lo_open=True),
     param("plant.adhesion.kappa", _D.adhesion.kappa, "-", "kappa of (59) (also for the rail changes)",
           lo=0.0, lo_open=True),
-    param("plant.speed_dependence", NO_SPEED_DEPENDENCE, "-", "mu_max falling with speed (Curtius-Kniffler) or not",
-          choices=(NO_SPEED_DEPENDENCE, CURTIUS_KNIFFLER)),
+    param("plant.speed_dependence", NO_SPEED_DEPENDENCE, "-",
+          "mu_max falling with speed (Curtius-Kniffler), mu falling with slip velocity (Polach-type) or neither",
+          choices=SPEED_DEPENDENCES),
+    param("plant.slip_velocity_floor", _D.slip_velocity_floor, "-",
+          "A of polach_type: mu (59) x ((1 - A) exp(-B abs(s v)) + A), in [0, 1]", lo=0.0, hi=1.0),
+    param("plant.slip_velocity_decay_s_m", _D.slip_velocity_decay_s_m, "s/m", "B of polach_type", lo=0.0),
     param("plant.rail_change_t_s", (), "s", "times of rail changes (dry -> wet ...); empty: none",
           lo=0.0, variable_length=True),
     param("plant.rail_change_mu_max", (), "-", "mu_max after each rail change (as long as rail_change_t_s)",

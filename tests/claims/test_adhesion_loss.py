@@ -85,11 +85,42 @@ def test_the_bang_bang_bound_is_below_every_law_and_the_fast_drive_configs_are_d
 
 def test_peak_seeking_finds_the_moved_peak_within_two_seconds():
     """The rail drops to mu_max 0.20 with s_max 0.06 at 1.5 s and stays: fixed s_d = 0.1 is past the
-    new peak (88 % of the maximum); peak seeking uses >= 98 % of it from 2 s after the drop on."""
+    new peak (88 % of the maximum); peak seeking uses >= 99.5 % of it from 2 s after the drop on (target 98 %)."""
     from railslip_sim.evaluation.adhesion_loss import run_row, window_utilisation
 
     fixed, _ = run_row("theorem3_cfb", LOSS / "peak_moves.yaml", CONFIG)
     seeking, _ = run_row("theorem3_cfb+peak_seeking", LOSS / "peak_moves.yaml", CONFIG)
     assert window_utilisation(fixed, 3.5) < 0.9
-    assert window_utilisation(seeking, 3.5) >= 0.98
-    assert window_utilisation(seeking, 0.5, 1.5) >= 0.995  # on the dry rail before the drop
+    assert window_utilisation(seeking, 3.5) >= 0.995
+    assert window_utilisation(seeking, 0.5, 1.5) >= 0.998  # on the dry rail before the drop
+
+
+def test_peak_seeking_keeps_the_moving_maximum_of_the_polach_type_curve():
+    """Accelerating 5 -> 21 m/s on the Polach-type curve (polach_speed: its peak slip moves from
+    0.104 to 0.085): peak seeking uses >= 99.5 % of the moving maximum, more than fixed s_d = 0.1.
+    With the former 4 Hz dither (the 2 Hz normal-force oscillation leaked into the slope estimate)
+    it used 99.1 %."""
+    from railslip_sim.evaluation.adhesion_loss import run_row, window_utilisation
+
+    fixed, _ = run_row("theorem3_cfb", LOSS / "polach_speed.yaml", CONFIG)
+    seeking, cfg = run_row("theorem3_cfb+peak_seeking", LOSS / "polach_speed.yaml", CONFIG)
+    assert cfg.plant.speed_dependence == "polach_type"
+    assert window_utilisation(seeking, 0.5) >= 0.995 > window_utilisation(fixed, 0.5)
+    assert window_utilisation(seeking, 2.0) >= 0.995
+
+
+def test_the_exact_model_oracle_row_is_the_reference_for_the_drop():
+    """The non-realisable oracle (told the plant's state, rail and N(t); feedback-linearising, within
+    the drive's limits) tracks the true peak: after the drop 0.34 -> 0.12 with s_max -> 0.06 it
+    settles on it within 0.4 s, saturates < 25 % of the drop second and uses more of the adhesion
+    in it than the realisable law."""
+    from railslip_sim.evaluation.adhesion_loss import run_row, saturated_fraction, window_utilisation
+
+    oracle, _ = run_row("exact_model_oracle", LOSS / "drop_012_moved.yaml", CONFIG)
+    law, _ = run_row("theorem3_cfb", LOSS / "drop_012_moved.yaml", CONFIG)
+    after = oracle["t_s"] >= 3.0
+    assert np.allclose(oracle["reference_slip"][(oracle["t_s"] > 2.6) & (oracle["t_s"] < 3.4)], 0.06)
+    assert settling_time(oracle, 2.5, reference="reference_slip") < 0.4
+    assert saturated_fraction(oracle, 80_000.0, 2.5, 3.5) < 0.25
+    assert window_utilisation(oracle, 2.5, 3.5) > 0.7 > window_utilisation(law, 2.5, 3.5)
+    assert np.all(np.isfinite(oracle["torque_command_nm"][after]))
