@@ -31,6 +31,11 @@ Why it is bumpless and cannot chatter (the min-of-two argument):
 
 A non-finite demand is refused by :meth:`DemandRule.step` (the
 caller must hold the axle, as for any rejected input).
+
+A protective cap (``cap_nm``, beyond the paper too; the vehicle supervision of
+:mod:`railslip_control.supervision.vehicle`): the window's demand side is min(|D|, cap) in the
+demand's direction, and the cap may go down to -T_max (a fast cut reverses the torque to pull a
+lagging T_N down). ``cap_nm = inf`` (the default) is the rule above.
 """
 
 from __future__ import annotations
@@ -42,14 +47,19 @@ from railslip_control.laws.base import SlipLaw
 __all__ = ["DemandRule", "demand_window"]
 
 
-def demand_window(demand_nm: float, torque_max_nm: float, braking: bool = False) -> tuple[float, float]:
+def demand_window(demand_nm: float, torque_max_nm: float, braking: bool = False,
+                  cap_nm: float = math.inf) -> tuple[float, float]:
     """The window [lo, hi] [N m] the law's command is clipped to under demand ``demand_nm``
-    (``braking``: s_d < 0; a demand of the other sign counts as 0)."""
+    (``braking``: s_d < 0; a demand of the other sign counts as 0), with the demand side further
+    limited to ``cap_nm`` in the demand's direction (cap in [-T_max, inf]: down to a full reversal)."""
     if not math.isfinite(demand_nm):
         raise ValueError(f"demand_window: non-finite demand {demand_nm!r}")
+    if math.isnan(cap_nm):
+        raise ValueError("demand_window: cap_nm is NaN")
+    cap = max(min(cap_nm, torque_max_nm), -torque_max_nm)
     if braking:
-        return (max(min(demand_nm, 0.0), -torque_max_nm), torque_max_nm)
-    return (-torque_max_nm, min(max(demand_nm, 0.0), torque_max_nm))
+        return (max(min(demand_nm, 0.0), -torque_max_nm, -cap), torque_max_nm)
+    return (-torque_max_nm, min(max(demand_nm, 0.0), torque_max_nm, cap))
 
 
 class DemandRule:
@@ -68,6 +78,7 @@ class DemandRule:
         self.limiting = False
         self.switches = 0
         self.law_nm = math.nan
+        self.capped = False
 
     def update_mode(self, demand_nm: float, law_nm: float) -> bool:
         """The hysteretic mode flag from the demand and the law's own command (pure of the law)."""
@@ -87,13 +98,19 @@ class DemandRule:
         return new
 
     def step(self, law: SlipLaw, demand_nm: float, omega_rad_s: float, v_m_s: float, torque_nm: float,
-             s_d: float, dt_s: float, accel_m_s2: float = 0.0, s_d_rate_1_s: float = 0.0) -> float:
-        """One sample of ``law`` under ``demand_nm``; s_d is signed as the demand (module docstring)."""
+             s_d: float, dt_s: float, accel_m_s2: float = 0.0, s_d_rate_1_s: float = 0.0,
+             cap_nm: float = math.inf) -> float:
+        """One sample of ``law`` under ``demand_nm``; s_d is signed as the demand (module docstring).
+        ``cap_nm``: the protective cap of the module docstring (the mode flag still compares the law
+        with the demand alone; ``capped`` says whether the cap bound this sample)."""
         if not math.isfinite(demand_nm):
             raise ValueError(f"DemandRule.step: non-finite demand {demand_nm!r}")
         braking = s_d < 0.0
-        law.command_window = demand_window(demand_nm, law.limits.torque_max_nm, braking)
-        demand_nm = law.command_window[0] if braking else law.command_window[1]
+        t_max = law.limits.torque_max_nm
+        plain = demand_window(demand_nm, t_max, braking)
+        law.command_window = demand_window(demand_nm, t_max, braking, cap_nm)
+        demand_nm = plain[0] if braking else plain[1]
+        self.capped = law.command_window != plain
         try:
             t_z = law.step(omega_rad_s, v_m_s, torque_nm, s_d, dt_s, accel_m_s2=accel_m_s2,
                            s_d_rate_1_s=s_d_rate_1_s)
@@ -102,6 +119,8 @@ class DemandRule:
         tracked = law.status in ("tracking", "saturated")
         if not tracked:
             self.law_nm = math.nan
+        elif self.capped and law.window_bound:
+            self.law_nm = math.nan  # below the cap: the law's own command is not known (mode kept)
         elif law.window_bound and demand_nm != 0.0 and abs(t_z) >= min(abs(demand_nm), law.limits.torque_max_nm):
             self.law_nm = math.copysign(math.inf, demand_nm)  # beyond the demand: the demand is applied
         else:

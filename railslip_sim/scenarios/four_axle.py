@@ -23,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
-from railslip_control.laws.demand import DemandRule
+from railslip_control.supervision.vehicle import VehicleController, VehicleSettings
 from railslip_control.paths import config_dir
 from railslip_control.runtime import parameters as P
 from railslip_sim.plants.four_axle import AXLES, FourAxleLocomotive, FourAxleParams
@@ -83,19 +83,32 @@ SCENARIOS: dict[str, FourAxleScenario] = {
 }
 
 TRACE_AXLE_FIELDS = ("slip", "torque_nm", "torque_command_nm", "demand_nm", "law_nm", "limiting",
-                     "adhesion_force_n", "normal_force_n", "available_force_n", "mu_max")
+                     "adhesion_force_n", "normal_force_n", "available_force_n", "mu_max", "cap_nm",
+                     "axle_demand_nm")
 TRACE_FIELDS = ("t_s", "velocity_m_s", "distance_m", "tractive_effort_n", "ideal_tractive_effort_n",
                 "demand_n")
 
 
-def run_four_axle(scenario: FourAxleScenario, values: dict | None = None, hysteresis: float = 0.02):
-    """Run the scenario with four fresh laws from ``values``; return (traces, rules). Per-axle
-    traces have shape (n, 4)."""
+def run_four_axle(scenario: FourAxleScenario, values: dict | None = None, hysteresis: float = 0.02,
+                  vehicle: VehicleSettings | None = None, bound_axles=()):
+    """Run the scenario with four fresh laws from ``values`` under the vehicle-level control
+    ``vehicle`` (:mod:`railslip_control.supervision.vehicle`; None: the demand rule alone); return
+    (traces, rules). Per-axle traces have shape (n, 4).
+
+    ``bound_axles`` (0-based): the non-realisable bang-bang reference for these axles (the
+    bound row of issue 14, :func:`railslip_sim.evaluation.adhesion_loss.run_row`): from the first
+    control period whose start finds the axle on a rail of lower μ_max than the period before
+    (the plant's truth), T_z = -sign(s_d) T_max until the slip has risen past s_d + 0.02 and is
+    back at s_d, then the axle's law again (its filters restarted). The lowest peak slip any
+    controller of this drive (lag, T_max) reaches from the same state at the edge."""
     values = values if values is not None else controller_values(config_dir() / scenario.controller_config)
     plant = FourAxleLocomotive(scenario.plant)
     plant.reset(scenario.v0_m_s, scenario.s0)
     laws = [P.make_law(values) for _ in range(AXLES)]
-    rules = [DemandRule(hysteresis) for _ in range(AXLES)]
+    ctrl = VehicleController(laws, scenario.plant.axle_offsets_m, vehicle, hysteresis,
+                             scenario.plant.wheel_radius_m)
+    rules = ctrl.rules
+    bound = _BangBang(scenario, bound_axles, laws[0].limits.torque_max_nm)
     uses_accel = laws[0].uses_acceleration
     dt = scenario.control_period_s
     r = scenario.plant.wheel_radius_m
@@ -111,8 +124,10 @@ def run_four_axle(scenario: FourAxleScenario, values: dict | None = None, hyster
         f_d = scenario.demand_n(meas.t_s)
         d = f_d * r / AXLES
         accel = meas.accel_m_s2 if uses_accel else 0.0
-        cmd = [rules[i].step(laws[i], d, meas.wheel_speed_rad_s[i], meas.velocity_m_s, meas.torque_nm[i],
-                             scenario.s_d, dt, accel_m_s2=accel) for i in range(AXLES)]
+        cmd = ctrl.step(meas.wheel_speed_rad_s, meas.velocity_m_s, meas.torque_nm, d, scenario.s_d, dt,
+                        accel_m_s2=accel)
+        if bound_axles:
+            cmd = bound.apply(plant, truth, cmd, laws)
         rows["t_s"][k] = truth.t_s
         rows["velocity_m_s"][k] = truth.velocity_m_s
         rows["distance_m"][k] = truth.distance_m
@@ -129,10 +144,41 @@ def run_four_axle(scenario: FourAxleScenario, values: dict | None = None, hyster
         rows["normal_force_n"][k] = truth.normal_force_n
         rows["available_force_n"][k] = truth.available_force_n
         rows["mu_max"][k] = truth.mu_max
+        rows["cap_nm"][k] = ctrl.caps
+        rows["axle_demand_nm"][k] = ctrl.demands_nm
         plant.step(cmd, dt)
     else:
         k = n
     return {name: v[:k] for name, v in rows.items()}, rules
+
+
+class _BangBang:
+    """The bang-bang reference of :func:`run_four_axle` (``bound_axles``)."""
+
+    def __init__(self, scenario: FourAxleScenario, axles, torque_max_nm: float) -> None:
+        self.axles, self.s_d, self.t_max = tuple(axles), scenario.s_d, torque_max_nm
+        self.prev = [None] * AXLES
+        self.banging = [False] * AXLES
+        self.past = [False] * AXLES
+
+    def apply(self, plant: FourAxleLocomotive, truth, cmd, laws) -> list[float]:
+        cmd = list(cmd)
+        sign = 1.0 if self.s_d >= 0.0 else -1.0
+        for i in self.axles:
+            curve = plant.params.curve(i, plant.x[9])  # the rail of this period (plant.step's rule)
+            if self.prev[i] is not None and curve.mu_max < self.prev[i].mu_max:
+                self.banging[i], self.past[i] = True, False
+            self.prev[i] = curve
+            if not self.banging[i]:
+                continue
+            s = sign * truth.slip[i]
+            self.past[i] = self.past[i] or s > abs(self.s_d) + 0.02
+            if self.past[i] and s <= abs(self.s_d):
+                self.banging[i] = False
+                continue
+            laws[i]._in_band = False  # restart the law's filters when the bang ends
+            laws[i].command_nm = cmd[i] = -sign * self.t_max
+        return cmd
 
 
 def te_ratio(traces, mask=None) -> float:
