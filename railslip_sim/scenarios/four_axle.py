@@ -23,7 +23,13 @@ from pathlib import Path
 
 import numpy as np
 
-from railslip_control.supervision.vehicle import VehicleController, VehicleSettings
+from railslip_control.supervision.readhesion import SupervisorSettings
+from railslip_control.supervision.vehicle import (
+    CoordinatorSettings,
+    FastCutSettings,
+    VehicleController,
+    VehicleSettings,
+)
 from railslip_control.paths import config_dir
 from railslip_control.runtime import parameters as P
 from railslip_sim.plants.four_axle import AXLES, FourAxleLocomotive, FourAxleParams
@@ -80,6 +86,19 @@ SCENARIOS: dict[str, FourAxleScenario] = {
         "wet_patch_fast_drive", 17.0, 15.0, ((0.0, FULL_N),),
         plant=replace(TRAIN, wet_start_m=20.0, wet_length_m=200.0, torque_lag_s=0.05),
         controller_config="four_axle/controller_fast_drive.yaml"),
+}
+
+# The vehicle-level control (railslip_control/supervision/vehicle.py, docs/four_axle.md): the
+# re-adhesion supervisor per axle (issue 14's defaults), its fast cut, the coordinator and the
+# redistribution. "plain": the per-axle laws under the demand rule alone (the previous controller).
+VEHICLE_SUPERVISOR = SupervisorSettings(enabled=True)
+VEHICLE_CONTROLS: dict[str, VehicleSettings | None] = {
+    "plain": None,
+    "supervisor": VehicleSettings(supervisor=VEHICLE_SUPERVISOR),
+    "supervisor+cut": VehicleSettings(supervisor=VEHICLE_SUPERVISOR, fast_cut=FastCutSettings()),
+    "supervisor+coordinator": VehicleSettings(supervisor=VEHICLE_SUPERVISOR, coordinator=CoordinatorSettings()),
+    "coordinated": VehicleSettings(supervisor=VEHICLE_SUPERVISOR, fast_cut=FastCutSettings(),
+                                   coordinator=CoordinatorSettings(), redistribute=True),
 }
 
 TRACE_AXLE_FIELDS = ("slip", "torque_nm", "torque_command_nm", "demand_nm", "law_nm", "limiting",
@@ -203,14 +222,18 @@ def figures(scenario: FourAxleScenario, traces, rules) -> dict[str, float]:
     """The figures issue 17 asks for, for one run."""
     cmd, dem = traces["torque_command_nm"], traces["demand_nm"]
     nz = np.abs(dem) > 0.0
+    peaks = np.nanmax(np.abs(traces["slip"]), axis=0)
     out = {
         "te_ratio": te_ratio(traces),
         "max_abs_slip": float(np.nanmax(np.abs(traces["slip"]))),
+        "max_abs_slip_axle": "/".join(f"{p:.3f}" for p in peaks),
         "axles_lost": int(np.sum(np.nanmax(np.abs(traces["slip"]), axis=0) > LOST_SLIP)),
         "limiting_fraction": float(np.mean(traces["limiting"])),
         "mode_switches": int(sum(rule.switches for rule in rules)),
         "max_demand_error": float(np.max(np.abs(cmd[nz] - dem[nz]) / np.abs(dem[nz]))) if nz.any() else math.nan,
         "end_velocity_m_s": float(traces["velocity_m_s"][-1]),
+        # omega v >= 0 <=> omega R / v = 1 + s >= 0: no wheel turned against the motion
+        "min_omega_r_over_v": float(np.nanmin(1.0 + traces["slip"])),
     }
     if scenario.plant.wet_length_m > 0.0:
         out["te_ratio_wet"] = te_ratio(traces, wet_mask(traces, scenario.plant))
@@ -256,17 +279,25 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", default="", help="folder for the plots (none if empty)")
     ap.add_argument("--scenario", action="append", choices=tuple(SCENARIOS), help="run only these")
     ap.add_argument("--params-file", default=None, help="controller parameter file")
+    ap.add_argument("--vehicle", action="append", choices=tuple(VEHICLE_CONTROLS),
+                    help="vehicle-level control (default: plain and coordinated)")
+    ap.add_argument("--bound", action="store_true",
+                    help="also the bang-bang bound rows for axle 1 and axle 2 (scenarios with a wet patch)")
     args = ap.parse_args(argv)
     values = controller_values(args.params_file) if args.params_file else None
     for name in args.scenario or SCENARIOS:
         sc = SCENARIOS[name]
-        t0 = time.perf_counter()
-        traces, rules = run_four_axle(sc, values)
-        figs = figures(sc, traces, rules)
-        line = " ".join(f"{k}={v:.4g}" if isinstance(v, float) else f"{k}={v}" for k, v in figs.items())
-        print(f"{name}: {line} wall_s={time.perf_counter() - t0:.1f}", flush=True)
-        if args.out:
-            plot_four_axle(name, traces, args.out)
+        rows = [(v, VEHICLE_CONTROLS[v], ()) for v in args.vehicle or ("plain", "coordinated")]
+        if args.bound and sc.plant.wet_length_m > 0.0:
+            rows += [("bound_axle_1", None, (0,)), ("bound_axle_2", None, (1,))]
+        for label, vehicle, bound_axles in rows:
+            t0 = time.perf_counter()
+            traces, rules = run_four_axle(sc, values, vehicle=vehicle, bound_axles=bound_axles)
+            figs = figures(sc, traces, rules)
+            line = " ".join(f"{k}={v:.4g}" if isinstance(v, float) else f"{k}={v}" for k, v in figs.items())
+            print(f"{name} [{label}]: {line} wall_s={time.perf_counter() - t0:.1f}", flush=True)
+            if args.out:
+                plot_four_axle(f"{name}_{label}", traces, args.out)
     return 0
 
 

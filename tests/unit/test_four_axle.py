@@ -237,3 +237,127 @@ def test_core_applies_the_demand_while_the_law_asks_for_more_and_ramps_a_changed
 def test_core_demand_in_braking_is_mirrored():
     outs = _core_run(-10_000.0, 50, s_d=-0.1)
     assert all(o.command_nm == -10_000.0 for o in outs)
+
+
+# -- vehicle-level control: coordinator, fast cut, redistribution (railslip_control/supervision/vehicle.py)
+from railslip_control.supervision import vehicle as V  # noqa: E402
+
+OFFSETS = (0.0, 2.7, 10.5, 13.2)
+
+
+@settings(max_examples=80, deadline=None)
+@given(st.floats(0.0, 60_000.0), st.floats(0.1, 1.0), st.floats(0.01, 0.5), st.floats(0.05, 0.5))
+def test_arrival_command_brings_a_first_order_drive_to_the_target_at_the_spot(t0, frac, t_go, lag):
+    target = frac * t0
+    u = V.arrival_command(target, t0, t_go, lag, 1e9)
+    # the first-order response to a constant command: T(t_go) = u + (T0 - u) e^(-t_go/tau)
+    assert u + (t0 - u) * math.exp(-t_go / lag) == pytest.approx(target, rel=1e-9, abs=1e-6)
+    clipped = V.arrival_command(target, t0, t_go, lag, 80_000.0)
+    assert -80_000.0 <= clipped <= target
+    assert V.arrival_command(target, t0, 0.0, lag, 80_000.0) == target  # at the spot: the target
+
+
+def test_coordinator_warns_only_the_trailing_axles_within_the_lead_time_and_releases_bumplessly():
+    cs = V.CoordinatorSettings(lead_s=0.3, arrive_fraction=0.6, drive_lag_s=0.2, hold_m=1.0,
+                               release_rate_nm_s=100_000.0)
+    co = V.AxleCoordinator(OFFSETS, cs, 80_000.0)
+    v, dt = 15.0, 1e-3
+    torques = [35_000.0, 43_000.0, 40_000.0, 45_000.0]
+    co.report(1, 100.0)  # axle 2 trips with axle 1 at 100 m: the spot is at p = 97.3 m
+    assert co.spots == [(100.0 - 2.7, 1)]
+    co.report(1, 102.0)  # within merge_m of the known spot: the same spot
+    assert len(co.spots) == 1
+    # axle 3 (d = 10.5 m) is 10.5 - 2.7 - (x1 - 100) ahead of the spot; t_go = that / v
+    x1 = 100.0 + 7.8 - 0.25 * v  # t_go = 0.25 s for axle 3, 0.25 + 2.7 / 15 = 0.43 s for axle 4
+    caps = co.step(x1, v, torques, dt)
+    assert caps[0] == caps[1] == math.inf  # the reporter and the axle ahead of it: no cap
+    assert caps[3] == math.inf  # axle 4: beyond the lead time
+    t_go = V.time_to_go(97.3, x1, 10.5, v)
+    assert t_go == pytest.approx(0.25)
+    assert caps[2] == pytest.approx(V.arrival_command(0.6 * 40_000.0, 40_000.0, t_go, 0.2, 80_000.0))
+    # the target is latched when the warning starts: a lower T_N later does not lower it
+    x1 += 0.1 * v
+    caps = co.step(x1, v, [35_000.0, 43_000.0, 30_000.0, 45_000.0], dt)
+    assert caps[2] == pytest.approx(V.arrival_command(24_000.0, 30_000.0, 0.15, 0.2, 80_000.0))
+    # past the spot: the target for hold_m, then a cap rising at release_rate until it no longer binds
+    x1 = 97.3 + 10.5 + 0.5
+    assert co.step(x1, v, torques, dt)[2] == pytest.approx(24_000.0)
+    x1 = 97.3 + 10.5 + 1.0
+    caps = [co.step(x1 + k * v * dt, v, torques, dt)[2] for k in range(700)]
+    assert caps[0] == pytest.approx(24_000.0 + 100.0)
+    assert np.allclose(np.diff(caps[:500]), 100.0)
+    assert caps[-1] == math.inf and co.warned[2] is None
+    # braking/reverse travel: no caps
+    assert V.AxleCoordinator(OFFSETS, cs, 80_000.0).step(0.0, -5.0, torques, dt) == [math.inf] * 4
+
+
+def test_fast_cut_reverses_until_the_wheel_decelerates_then_hands_back_through_a_rising_cap():
+    cut = V.FastCut(V.FastCutSettings(release_rate_1_s=0.5, release_rate_nm_s=200_000.0), 80_000.0)
+    assert cut.step(0.1, 0.0, 0.1, 30_000.0, 1e-3) == math.inf  # no trip: free
+    cut.trip()
+    assert cut.step(0.4, 8.0, 0.05, 25_000.0, 1e-3) == -80_000.0
+    assert cut.step(0.6, -0.4, 0.05, 10_000.0, 1e-3) == -80_000.0  # still not decelerating fast enough
+    assert cut.step(0.6, -0.6, 0.05, 8_000.0, 1e-3) == 8_000.0  # released at the T_N reached
+    assert cut.step(0.55, -5.0, 0.05, 5_000.0, 1e-3) == pytest.approx(8_200.0)
+    assert cut.cuts == 1 and not cut.cutting
+    brake = V.FastCut(V.FastCutSettings(), 80_000.0)  # braking: the same on magnitudes
+    brake.trip()
+    assert brake.step(-0.4, -8.0, -0.05, -25_000.0, 1e-3) == -80_000.0
+    assert brake.step(-0.3, 3.0, -0.05, -9_000.0, 1e-3) == 9_000.0
+
+
+def test_redistribution_hands_the_shortfall_to_the_axles_that_apply_their_demand():
+    out = V.redistribute([40_000.0] * 4, [25_000.0, 40_000.0, 34_000.0, 40_000.0],
+                         [True, False, True, False], 80_000.0)
+    assert out == [40_000.0, 40_000.0 + 10_500.0, 40_000.0, 40_000.0 + 10_500.0]
+    assert V.redistribute([-40_000.0] * 4, [-20_000.0, -40_000.0, -40_000.0, -40_000.0],
+                          [True, False, False, False], 50_000.0) == [-40_000.0, -46_666.666666666664,
+                                                                      -46_666.666666666664, -46_666.666666666664]
+    assert V.redistribute([40_000.0] * 4, [0.0] * 4, [True] * 4, 80_000.0) == [40_000.0] * 4  # nobody free
+    assert V.redistribute([75_000.0] * 2, [0.0, 75_000.0], [True, False], 80_000.0) == [75_000.0, 80_000.0]
+
+
+def test_demand_window_with_a_cap_and_the_rule_reports_it():
+    assert demand_window(40_000.0, 80_000.0, cap_nm=25_000.0) == (-80_000.0, 25_000.0)
+    assert demand_window(40_000.0, 80_000.0, cap_nm=-1e9) == (-80_000.0, -80_000.0)  # a full reversal
+    assert demand_window(-40_000.0, 80_000.0, braking=True, cap_nm=25_000.0) == (-25_000.0, 80_000.0)
+    with pytest.raises(ValueError, match="cap_nm"):
+        demand_window(1.0, 80_000.0, cap_nm=math.nan)
+    law, rule = scripted(), DemandRule()
+    law.raw = 60_000.0
+    assert rule.step(law, 40_000.0, 16.5, 10.0, 0.0, 0.1, 1e-3, cap_nm=25_000.0) == 25_000.0
+    assert rule.capped and law.command_window is None
+    assert rule.step(law, 40_000.0, 16.5, 10.0, 0.0, 0.1, 1e-3) == 40_000.0 and not rule.capped
+
+
+WET_EDGE = replace(F.SCENARIOS["wet_patch"], duration_s=1.7)  # axle 1 meets the patch at 1.31 s, axle 2 at 1.49 s
+
+
+def test_the_coordinator_keeps_the_trailing_axle_at_the_wet_edge_and_the_leader_sits_at_its_bound():
+    """At tau = 0.3 s the leading axle is lost whatever the control does (the bang-bang bound peaks
+    above 0.5); axle 2, warned by axle 1's trip, cuts ahead of the edge and is not lost. Without
+    the coordinator axle 2 is lost too."""
+    plain, _ = F.run_four_axle(WET_EDGE)
+    coord, _ = F.run_four_axle(WET_EDGE, vehicle=V.VehicleSettings(coordinator=V.CoordinatorSettings()))
+    bound, _ = F.run_four_axle(WET_EDGE, bound_axles=(0,))
+    peak = {k: np.max(np.abs(tr["slip"]), axis=0) for k, tr in (("plain", plain), ("coord", coord), ("bound", bound))}
+    assert peak["plain"][1] > F.LOST_SLIP  # without the coordinator: axle 2 is lost
+    assert peak["coord"][1] < 0.2  # with it: axle 2 stays near s_d
+    assert peak["bound"][0] > F.LOST_SLIP  # the leader is beyond reach at this drive ...
+    assert peak["bound"][0] <= peak["coord"][0] <= 1.05 * peak["bound"][0]  # ... and the law is at its bound
+    cap = coord["cap_nm"][:, 1]
+    warned = np.isfinite(cap)
+    t = coord["t_s"]
+    assert warned.any() and np.all(t[warned] > 1.3) and not np.isfinite(coord["cap_nm"][:, 0]).any()
+
+
+def test_part_demand_is_untouched_by_the_vehicle_control():
+    sc = replace(F.SCENARIOS["part_demand"], duration_s=2.5)
+    full = V.VehicleSettings(supervisor=F.VEHICLE_SUPERVISOR, fast_cut=V.FastCutSettings(),
+                             coordinator=V.CoordinatorSettings(), redistribute=True)
+    traces, rules = F.run_four_axle(sc, vehicle=full)
+    cmd, dem = traces["torque_command_nm"], traces["demand_nm"]
+    nz = dem > 0.0
+    assert np.max(np.abs(cmd[nz] - dem[nz]) / dem[nz]) < 0.01
+    assert not np.isfinite(traces["cap_nm"]).any() and not traces["limiting"].any()
+    np.testing.assert_array_equal(traces["axle_demand_nm"], dem)
