@@ -23,11 +23,12 @@ from railslip_control.paths import config_dir
 from railslip_control.runtime.parameters import load_params_file, make_estimator, make_law, make_supervisor
 from railslip_sim.evaluation.metrics import run_metrics
 from railslip_sim.scenarios.loader import load_scenario
-from railslip_sim.scenarios.runner import run_closed_loop
+from railslip_sim.scenarios.runner import loop_path, run_closed_loop
 
 
-def run_files(scenario_path: Path, controller_paths: list[Path], progress=None):
-    """Run the closed loop the files describe; return (traces, metrics, scenario config, law)."""
+def run_files(scenario_path: Path, controller_paths: list[Path], progress=None, say=None):
+    """Run the closed loop the files describe; return (traces, metrics, scenario config, law).
+    ``say``, if given, is told which loop runs (the compiled kernel, or the readable loop and why)."""
     cfg = load_scenario(scenario_path)
     values = load_params_file(*controller_paths)
     if abs(values["control_period_s"] - cfg.scenario.control_period_s) > 1e-12:
@@ -36,8 +37,10 @@ def run_files(scenario_path: Path, controller_paths: list[Path], progress=None):
             f"{cfg.scenario.control_period_s} s in {scenario_path}")
     law = make_law(values)
     plant = cfg.make_plant()
-    traces = run_closed_loop(plant, law, cfg.scenario, progress=progress, estimator=make_estimator(values),
-                             supervisor=make_supervisor(values))
+    estimator, supervisor = make_estimator(values), make_supervisor(values)
+    if say is not None:
+        say(loop_path(plant, law, estimator, supervisor))
+    traces = run_closed_loop(plant, law, cfg.scenario, progress=progress, estimator=estimator, supervisor=supervisor)
     return traces, run_metrics(traces), cfg, law
 
 
@@ -88,7 +91,8 @@ def main(argv: list[str] | None = None) -> int:
     args.controller = args.controller or [config_dir() / "ep07_theorem3.yaml"]
     started = time.perf_counter()
     try:
-        traces, metrics, cfg, law = run_files(args.scenario, args.controller, _progress_bar)
+        traces, metrics, cfg, law = run_files(args.scenario, args.controller, _progress_bar,
+                                              say=lambda path: print(f"offline loop: {path}", flush=True))
     except ValueError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2

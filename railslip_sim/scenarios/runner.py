@@ -81,9 +81,18 @@ TRACE_FIELDS = (
 )
 
 
+def loop_path(plant, law: SlipLaw, estimator=None, supervisor=None) -> str:
+    """Which loop :func:`run_closed_loop` runs for these objects (with ``kernel=None``), in words:
+    the compiled kernel, or the readable loop and why (for a run's output)."""
+    from railslip_sim.scenarios import kernel as K
+
+    why = K.coverage(plant, law, estimator, supervisor)
+    return f"compiled closed-loop kernel ({K.compiled.REASON})" if why is None else f"readable loop: {why}"
+
+
 def run_closed_loop(plant, law: SlipLaw, scenario: Scenario,
                     progress: Callable[[float], None] | None = None, estimator=None,
-                    supervisor=None) -> dict[str, np.ndarray]:
+                    supervisor=None, kernel: bool | None = None) -> dict[str, np.ndarray]:
     """Run ``law`` against ``plant`` (already reset) for the scenario; return the traces.
 
     ``plant`` offers ``measure()``, ``truth()`` and ``step(T_z, dt_s)``; ``law`` offers
@@ -94,6 +103,11 @@ def run_closed_loop(plant, law: SlipLaw, scenario: Scenario,
     ``make_supervisor``) shapes s_d from the estimated slip and slip rate, as in ControllerCore; it
     needs the estimator (the pass-through one will do).
     ``progress``, if given, is called with the fraction done about every 5 %.
+
+    ``kernel``: None runs the compiled closed-loop kernel (:mod:`railslip_sim.scenarios.kernel`,
+    the same arithmetic as this loop) when it covers the objects and numba is enabled, else this
+    loop; False always this loop; True the kernel or a ValueError saying why not. The traces and
+    the objects' final state are the same either way (tests/unit/test_kernel.py).
     """
     dt = scenario.control_period_s
     n = int(round(scenario.duration_s / dt))
@@ -104,6 +118,15 @@ def run_closed_loop(plant, law: SlipLaw, scenario: Scenario,
     wheel_radius_m = law.model.wheel_radius_m  # the controller's R, to show the slip it would see
     if supervisor is not None and estimator is None:
         raise ValueError("run_closed_loop: a supervisor needs an estimator (make_estimator gives a pass-through)")
+    if kernel is not False:
+        from railslip_sim.scenarios import kernel as K
+
+        why = K.coverage(plant, law, estimator, supervisor)
+        if why is None:
+            k = K.run_kernel(plant, law, scenario, block, estimator, supervisor, progress)
+            return {name: block[i, :k] for i, name in enumerate(TRACE_FIELDS)}
+        if kernel:
+            raise ValueError(f"run_closed_loop(kernel=True): the kernel does not cover this run: {why}")
     report_every = max(1, n // 20)
     stop_below = scenario.stop_below_m_s
     slip_profile = scenario.slip_profile

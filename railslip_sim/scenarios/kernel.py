@@ -1,0 +1,863 @@
+# SPDX-License-Identifier: Apache-2.0
+"""The offline closed loop of :func:`railslip_sim.scenarios.runner.run_closed_loop` compiled
+(numba, nopython): sensors, estimation stage, law, ground truth, trace write and the plant's RK4
+sub-steps of every control period in one compiled loop. Beyond the paper: speed only.
+
+The readable code is the reference, and this module repeats its arithmetic in the same order
+(no ``fastmath``, so IEEE operations as CPython does them):
+
+- the EP07 plant: :func:`railslip_sim.plants.compiled.ep07_rk4` (itself ``ep07_rhs`` + ``rk4``),
+  ``EP07Bogie.measure``/``truth``/``before_step``/``step``, rail changes, Curtius-Kniffler;
+- the sensors: :class:`railslip_sim.plants.sensors.SensorChain` (every stage: white and
+  band-limited noise, encoder, quantum, delay, outliers, acceleration noise), drawing from the
+  plant's own ``numpy.random.Generator`` objects (numba draws the same numbers from them and
+  advances their state, so the noise is the readable run's, draw for draw);
+- the estimation stage: :class:`railslip_control.estimation.kalman.AxleEstimator` (Kalman and
+  pass-through);
+- the laws: the template :meth:`railslip_control.laws.base.SlipLaw.step` (guard, ramp, clip,
+  braking taper and lock protection, restart) with the slip and slip-velocity outer loops
+  (:mod:`~railslip_control.laws.outer_loops`, eqs. (13), (16), (22), (48), (49)), the four torque
+  loops (:mod:`~railslip_control.laws.torque_loops`: T_N input, (20)/(51), (27)-(32)/(53)-(54),
+  (34)-(39)/(55)-(56)) and the adaptive laws (23), (32), (39), (52), (54), (56): Theorems 1-6 and
+  the two torque-input variants; and the PI baseline (:mod:`~railslip_control.laws.pi_slip`);
+- a re-adhesion supervisor only when it is disabled without a peak seeker (it then hands s_d on).
+
+:func:`coverage` says whether a run is covered (exact classes, eq. (59) curves, look-up tables);
+the runner uses the kernel then and the readable loop otherwise (``run_closed_loop(kernel=...)``,
+``RAILSLIP_COMPILED=0`` switches it off with the compiled plants). After a kernel run the plant,
+the sensors, the estimator and the law hold the state the readable loop would leave them in.
+Tested against the readable loop: tests/unit/test_kernel.py (slip and torque traces to 1e-9).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from railslip_sim.plants import compiled
+
+__all__ = ["coverage", "run_kernel"]
+
+if compiled.AVAILABLE:
+    import numba
+
+    _njit = numba.njit(cache=True, nogil=True)
+else:  # pragma: no cover - without numba nothing here is called (coverage says no)
+    def _njit(func):
+        return func
+
+from railslip_sim.plants.compiled import (  # noqa: E402
+    E_CK, E_FN, E_GAIN, E_KAPPA, E_LAG, E_MU, E_N0, E_OSC, E_R, E_SMAX, E_SREG,
+    _CK_AT_REST, _ep07_rhs, _mu59, ep07_rk4)
+
+STATUS = ("tracking", "saturated", "below_band", "above_band", "invalid_input")
+_TRACK, _SAT, _BELOW, _ABOVE, _INVALID = 0.0, 1.0, 2.0, 3.0, 4.0
+
+# law parameters (lp)
+(L_R, L_J, L_M, L_N0, L_MU, L_SMAX, L_KAPPA, L_BT, L_AF, L_BF, L_CF, L_K, L_KT, L_KFT, L_G0, L_G1, L_G2, L_U0, L_U1,
+ L_SIGMA, L_BETA, L_BD, L_TSCALE, L_VREF, L_VFHZ, L_TAU0, L_GAMMA0, L_P1, L_P2, L_TMAX, L_VMIN, L_VMAX, L_GUARD,
+ L_RAMP, L_HANDOVER, L_HOLD, L_LOCK, L_KP, L_KI, L_FF, L_COUNT) = range(41)
+# law state (ls)
+(S_CMD, S_STATUS, S_S, S_SD, S_ERR, S_TND, S_TERR, S_INBAND, S_HANDOVER, S_LOCK, S_DIR, S_OPREV, S_ORATE, S_DT, S_TQ,
+ S_TH0, S_TH1, S_TH2, S_A0, S_A1, S_XI0, S_XI1, S_XI2, S_VF, S_Y, S_RESTARTS, S_INT, S_PIE, S_COUNT) = range(29)
+# estimator parameters (ep) and state (es)
+(Q_R, Q_J, Q_M, Q_BT, Q_AF, Q_BF, Q_CF, Q_RW, Q_RV, Q_RA, Q_TN, Q_FD, Q_VD, Q_DELAY, Q_GATE, Q_PRIOR, Q_VMIN, Q_VMAX,
+ Q_COUNT) = range(19)
+(X_RUN, X_STATUS, X_OMEGA, X_V, X_ACC, X_SLIP, X_SRATE, X_FOUT, X_TPREV, X_REJ0, X_REJ1, X_REJ2, X_W, X_VV, X_F,
+ X_P11, X_P12, X_P13, X_P22, X_P23, X_P33, X_RESETS, X_REJECTED, X_COUNT) = range(24)
+# sensor parameters (sp) and state (ss)
+(N_WABS, N_WREL, N_WBAND, N_PPR, N_QUANT, N_VABS, N_VREL, N_VBAND, N_DELAY, N_OUTP, N_OUTR, N_ACC, N_COUNT) = range(13)
+(C_LAST_T, C_WN, C_VN, C_ANGLE, C_LAST_W, C_LAST_COUNT, C_HEAD, C_TAIL, C_COUNT) = range(9)
+# plant state (ps): x[0..3], t, command, index of the curve in use (-1: the base curve)
+P_T, P_CMD, P_CURVE = 4, 5, 6
+
+
+@_njit
+def _res0(c, a, b, v):
+    """NominalModel.resistance_force0 with c = c_F0, a = a_F0, b = b_F0."""
+    drag = v * (a + b * abs(v))
+    if c != 0.0 and v != 0.0:
+        drag += math.copysign(c, v)
+    return drag
+
+
+# -- sensors --------------------------------------------------------------------------------------
+@_njit
+def _coloured(rng, corner_hz, n, dt_s):
+    """_Coloured.draw: (draw, new state)."""
+    w = rng.standard_normal()
+    if corner_hz <= 0.0:
+        return w, n
+    if not math.isfinite(n) or dt_s <= 0.0:
+        n = w
+    else:
+        a = math.exp(-2.0 * math.pi * corner_hz * dt_s)
+        n = a * n + math.sqrt(1.0 - a * a) * w
+    return n, n
+
+
+@_njit
+def _outlier(rng2, p, rel, x):
+    if rng2.random() < p:
+        return x * (1.0 + (rel if rng2.random() < 0.5 else -rel))
+    return x
+
+
+@_njit
+def _measure(rng, rng2, sp, ss, dl_t, dl_v, t_s, omega, v, accel):
+    """SensorChain.measure: (omega, v, dv/dt) read at t_s."""
+    dt = t_s - ss[C_LAST_T] if math.isfinite(ss[C_LAST_T]) else 0.0
+    ss[C_LAST_T] = t_s
+    if sp[N_PPR] > 0.0:
+        ppr = sp[N_PPR]
+        if dt <= 0.0 or not math.isfinite(ss[C_LAST_W]):
+            ss[C_LAST_W] = omega
+            ss[C_LAST_COUNT] = math.floor(ss[C_ANGLE] * ppr / (2.0 * math.pi))
+            quantum = 2.0 * math.pi / ppr / 1e-3
+            omega_m = quantum * round(omega / quantum)
+        else:
+            ss[C_ANGLE] += 0.5 * (ss[C_LAST_W] + omega) * dt
+            ss[C_LAST_W] = omega
+            count = math.floor(ss[C_ANGLE] * ppr / (2.0 * math.pi))
+            pulses = count - ss[C_LAST_COUNT]
+            ss[C_LAST_COUNT] = count
+            omega_m = pulses * 2.0 * math.pi / ppr / dt
+    else:
+        omega_m = omega
+    w_std = sp[N_WABS] + sp[N_WREL] * abs(omega)
+    if w_std > 0.0:
+        d, ss[C_WN] = _coloured(rng, sp[N_WBAND], ss[C_WN], dt)
+        omega_m += w_std * d
+    if sp[N_QUANT] > 0.0:
+        omega_m = sp[N_QUANT] * round(omega_m / sp[N_QUANT])
+    if sp[N_DELAY] > 0.0:
+        tail = int(ss[C_TAIL])
+        dl_t[tail] = t_s
+        dl_v[tail] = v
+        tail += 1
+        ss[C_TAIL] = tail
+        head = int(ss[C_HEAD])
+        cutoff = t_s - sp[N_DELAY]
+        while tail - head > 1 and dl_t[head + 1] <= cutoff + 1e-12:
+            head += 1
+        ss[C_HEAD] = head
+        v_read = dl_v[head]
+    else:
+        v_read = v
+    v_std = sp[N_VABS] + sp[N_VREL] * abs(v_read)
+    if v_std > 0.0:
+        d, ss[C_VN] = _coloured(rng, sp[N_VBAND], ss[C_VN], dt)
+        v_out = v_read + v_std * d
+    else:
+        v_out = v_read
+    if sp[N_ACC] > 0.0:
+        accel += sp[N_ACC] * rng.standard_normal()
+    if sp[N_OUTP] > 0.0:
+        omega_m = _outlier(rng2, sp[N_OUTP], sp[N_OUTR], omega_m)
+        v_out = _outlier(rng2, sp[N_OUTP], sp[N_OUTR], v_out)
+    return omega_m, v_out, accel
+
+
+# -- the estimation stage (AxleEstimator) ------------------------------------------------------------
+@_njit
+def _est_hand_on(passthrough, ep, es, omega, v, accel, dt_s, reset):
+    r = ep[Q_R]
+    s_prev = es[X_SLIP]
+    if reset:
+        es[X_RUN] = 0.0
+        es[X_TPREV] = math.nan
+    es[X_STATUS] = 2.0 if passthrough and not reset else 0.0
+    es[X_OMEGA], es[X_V] = omega, v
+    es[X_ACC] = accel if math.isfinite(accel) else 0.0
+    es[X_FOUT] = math.nan
+    if math.isfinite(v) and math.isfinite(omega):
+        vmin = ep[Q_VMIN]
+        den = v if abs(v) >= vmin else math.copysign(vmin, v)
+        es[X_SLIP] = (omega * r - v) / den
+    else:
+        es[X_SLIP] = math.nan
+    if math.isfinite(s_prev) and math.isfinite(es[X_SLIP]) and dt_s > 0.0 and not reset:
+        es[X_SRATE] = (es[X_SLIP] - s_prev) / dt_s
+    else:
+        es[X_SRATE] = 0.0 if math.isfinite(es[X_SLIP]) else math.nan
+
+
+@_njit
+def _est_start(ep, es, omega, v, torque_nm):
+    es[X_W], es[X_VV] = omega, v
+    es[X_F] = (torque_nm - ep[Q_BT] * omega) / ep[Q_R]
+    es[X_P11], es[X_P12], es[X_P13] = ep[Q_RW] ** 2, 0.0, 0.0
+    es[X_P22], es[X_P23] = ep[Q_RV] ** 2, 0.0
+    es[X_P33] = ep[Q_PRIOR] ** 2
+    es[X_REJ0] = es[X_REJ1] = es[X_REJ2] = 0.0
+    es[X_RUN] = 1.0
+    es[X_STATUS] = 0.0
+    es[X_RESETS] += 1.0
+
+
+@_njit
+def _est_predict(ep, es, torque_nm, h):
+    r, j, mass = ep[Q_R], ep[Q_J], ep[Q_M]
+    t_in = 0.5 * (torque_nm + es[X_TPREV]) if math.isfinite(es[X_TPREV]) else torque_nm
+    w, v, f = es[X_W], es[X_VV], es[X_F]
+    es[X_W] = w + h * (t_in - r * f - ep[Q_BT] * w) / j
+    es[X_VV] = v + h * (f - _res0(ep[Q_CF], ep[Q_AF], ep[Q_BF], v)) / mass
+    f11 = 1.0 - h * ep[Q_BT] / j
+    f13 = -h * r / j
+    f22 = 1.0 - h * (ep[Q_AF] + 2.0 * ep[Q_BF] * abs(v)) / mass
+    f23 = h / mass
+    p11, p12, p13, p22, p23, p33 = es[X_P11], es[X_P12], es[X_P13], es[X_P22], es[X_P23], es[X_P33]
+    a11 = f11 * p11 + f13 * p13
+    a12 = f11 * p12 + f13 * p23
+    a13 = f11 * p13 + f13 * p33
+    b22 = f22 * p22 + f23 * p23
+    b23 = f22 * p23 + f23 * p33
+    q_w = h * ep[Q_TN] / j
+    es[X_P11] = a11 * f11 + a13 * f13 + q_w * q_w
+    es[X_P12] = a12 * f22 + a13 * f23
+    es[X_P13] = a13
+    es[X_P22] = b22 * f22 + b23 * f23 + ep[Q_VD] ** 2 * h
+    es[X_P23] = b23
+    es[X_P33] = p33 + ep[Q_FD] ** 2 * h
+
+
+@_njit
+def _est_update(ep, es, channel, innovation, h1, h2, h3, r_var):
+    p11, p12, p13, p22, p23, p33 = es[X_P11], es[X_P12], es[X_P13], es[X_P22], es[X_P23], es[X_P33]
+    ph1 = p11 * h1 + p12 * h2 + p13 * h3
+    ph2 = p12 * h1 + p22 * h2 + p23 * h3
+    ph3 = p13 * h1 + p23 * h2 + p33 * h3
+    s = h1 * ph1 + h2 * ph2 + h3 * ph3 + r_var
+    gate = ep[Q_GATE]
+    if gate > 0.0 and innovation * innovation > gate * gate * s:
+        if es[X_REJ0 + channel] < 25.0:  # kalman.GATE_RELEASE
+            es[X_REJ0 + channel] += 1.0
+            es[X_REJECTED] += 1.0
+            return
+    es[X_REJ0 + channel] = 0.0
+    k1, k2, k3 = ph1 / s, ph2 / s, ph3 / s
+    es[X_W] += k1 * innovation
+    es[X_VV] += k2 * innovation
+    es[X_F] += k3 * innovation
+    es[X_P11] = p11 - k1 * ph1
+    es[X_P12] = p12 - k1 * ph2
+    es[X_P13] = p13 - k1 * ph3
+    es[X_P22] = p22 - k2 * ph2
+    es[X_P23] = p23 - k2 * ph3
+    es[X_P33] = p33 - k3 * ph3
+
+
+@_njit
+def _est_correct(ep, es, omega, v_meas, accel):
+    mass = ep[Q_M]
+    _est_update(ep, es, 0, omega - es[X_W], 1.0, 0.0, 0.0, ep[Q_RW] ** 2)
+    d = -(ep[Q_AF] + 2.0 * ep[Q_BF] * abs(es[X_VV])) / mass
+    delay = ep[Q_DELAY]
+    if delay > 0.0:
+        predicted = es[X_VV] - delay * (es[X_F] - _res0(ep[Q_CF], ep[Q_AF], ep[Q_BF], es[X_VV])) / mass
+        _est_update(ep, es, 1, v_meas - predicted, 0.0, 1.0 - delay * d, -delay / mass, ep[Q_RV] ** 2)
+    else:
+        _est_update(ep, es, 1, v_meas - es[X_VV], 0.0, 1.0, 0.0, ep[Q_RV] ** 2)
+    if ep[Q_RA] > 0.0 and math.isfinite(accel):
+        predicted = (es[X_F] - _res0(ep[Q_CF], ep[Q_AF], ep[Q_BF], es[X_VV])) / mass
+        _est_update(ep, es, 2, accel - predicted, 0.0, d, 1.0 / mass, ep[Q_RA] ** 2)
+
+
+@_njit
+def _est_healthy(ep, es):
+    for i in (X_W, X_VV, X_F, X_P11, X_P12, X_P13, X_P22, X_P23, X_P33):
+        if not math.isfinite(es[i]):
+            return False
+    return es[X_P11] > 0.0 and es[X_P22] > 0.0 and es[X_P33] > 0.0 and abs(es[X_VV]) > 0.5 * ep[Q_VMIN]
+
+
+@_njit
+def _est_outputs(ep, es, torque_nm):
+    r = ep[Q_R]
+    w, v, f = es[X_W], es[X_VV], es[X_F]
+    es[X_OMEGA], es[X_V], es[X_FOUT] = w, v, f
+    w_rate = (torque_nm - r * f - ep[Q_BT] * w) / ep[Q_J]
+    v_rate = (f - _res0(ep[Q_CF], ep[Q_AF], ep[Q_BF], v)) / ep[Q_M]
+    s = (w * r - v) / v
+    es[X_ACC] = v_rate
+    es[X_SLIP] = s
+    es[X_SRATE] = (r * w_rate - (1.0 + s) * v_rate) / v
+
+
+@_njit
+def _est_step(passthrough, ep, es, omega, v, accel, torque_nm, dt_s):
+    """AxleEstimator.step: the estimate is left in es."""
+    ok = (math.isfinite(omega) and math.isfinite(v) and math.isfinite(torque_nm) and math.isfinite(dt_s)
+          and dt_s > 0.0 and ep[Q_VMIN] < abs(v) < ep[Q_VMAX])
+    if not ok:
+        _est_hand_on(passthrough, ep, es, omega, v, accel, dt_s, True)
+        return
+    if passthrough:
+        _est_hand_on(passthrough, ep, es, omega, v, accel, dt_s, False)
+        return
+    if es[X_RUN] == 0.0:
+        _est_start(ep, es, omega, v, torque_nm)
+    else:
+        _est_predict(ep, es, torque_nm, dt_s)
+        _est_correct(ep, es, omega, v, accel)
+        es[X_STATUS] = 1.0
+        if not _est_healthy(ep, es):
+            _est_start(ep, es, omega, v, torque_nm)
+    es[X_TPREV] = torque_nm
+    _est_outputs(ep, es, torque_nm)
+    if not (math.isfinite(es[X_SRATE]) and math.isfinite(es[X_ACC])):
+        _est_start(ep, es, omega, v, torque_nm)
+        _est_outputs(ep, es, torque_nm)
+
+
+# -- the law (SlipLaw.step and its parts) -------------------------------------------------------------
+@_njit
+def _ramp(lp, ls, status, s_d, dt_s):
+    if status != _BELOW and status != _ABOVE or not math.isfinite(s_d):
+        target = 0.0
+    else:
+        target = math.copysign(lp[L_GUARD], s_d) if s_d != 0.0 else 0.0
+        if s_d < 0.0 and lp[L_HANDOVER] > lp[L_VMIN]:
+            target = -math.copysign(max(lp[L_GUARD], lp[L_HOLD]), ls[S_DIR])
+    step = lp[L_RAMP] * (dt_s if math.isfinite(dt_s) and dt_s > 0.0 else 0.0)
+    delta = min(max(target - ls[S_CMD], -step), step)
+    ls[S_CMD] += delta
+    ls[S_STATUS] = status
+    ls[S_INBAND] = 0.0
+    return ls[S_CMD]
+
+
+@_njit
+def _reset_law(adaptive, ls):
+    """SlipLaw.reset + the law's own reset (AdaptiveSlipController / SlipPI)."""
+    ls[S_CMD] = 0.0
+    ls[S_STATUS] = _BELOW
+    ls[S_S] = ls[S_SD] = ls[S_ERR] = ls[S_TND] = ls[S_TERR] = math.nan
+    ls[S_INBAND] = 0.0
+    ls[S_HANDOVER] = math.nan
+    ls[S_LOCK] = 0.0
+    ls[S_DIR] = 1.0
+    ls[S_OPREV] = ls[S_ORATE] = math.nan
+    ls[S_DT] = 0.0
+    ls[S_TQ] = 0.0
+    if adaptive:
+        ls[S_TH0] = ls[S_TH1] = ls[S_TH2] = 1.0
+        ls[S_A0] = ls[S_A1] = 1.0
+        ls[S_XI0] = ls[S_XI1] = ls[S_XI2] = math.nan
+        ls[S_VF] = math.nan
+    else:
+        ls[S_INT] = 0.0
+        ls[S_PIE] = 0.0
+
+
+@_njit
+def _restart(adaptive, lp, ls, s_d, dt_s):
+    command = ls[S_CMD]
+    restarts = ls[S_RESTARTS]
+    _reset_law(adaptive, ls)
+    ls[S_CMD] = command
+    ls[S_RESTARTS] = restarts + 1.0
+    return _ramp(lp, ls, _INVALID, s_d, dt_s)
+
+
+@_njit
+def _taper(lp, ls, t_z, v_m_s, s_d):
+    speed = abs(v_m_s)
+    if s_d >= 0.0 or lp[L_HANDOVER] <= lp[L_VMIN] or speed >= lp[L_HANDOVER]:
+        ls[S_HANDOVER] = math.nan
+        return t_z
+    if not math.isfinite(ls[S_HANDOVER]):
+        ls[S_HANDOVER] = max(abs(ls[S_TQ]), lp[L_HOLD])
+    frac = (speed - lp[L_VMIN]) / (lp[L_HANDOVER] - lp[L_VMIN])
+    cap = lp[L_HOLD] + (ls[S_HANDOVER] - lp[L_HOLD]) * frac
+    return min(max(t_z, -cap), cap)
+
+
+@_njit
+def _brake_safety(lp, ls, t_z, omega, v, torque_nm, s_d):
+    finite = math.isfinite(omega) and math.isfinite(v)
+    rate = ls[S_ORATE]
+    if finite and math.isfinite(ls[S_OPREV]) and ls[S_DT] > 0.0:
+        raw = (omega - ls[S_OPREV]) / ls[S_DT]
+        rate = raw if not math.isfinite(rate) else rate + (raw - rate) * min(1.0, ls[S_DT] / 0.005)
+    ls[S_OPREV] = omega if finite else math.nan
+    ls[S_ORATE] = rate if finite else math.nan
+    if lp[L_LOCK] <= 0.0 or not finite or v == 0.0 or s_d >= 0.0:
+        ls[S_LOCK] = 0.0
+        return t_z
+    direction = 1.0 if v > 0.0 else -1.0
+    if math.isfinite(rate):
+        ahead = omega + (min(rate, 0.0) if direction > 0.0 else max(rate, 0.0)) * 0.05  # LOCK_LOOKAHEAD_S
+    else:
+        ahead = omega
+    floor = (1.0 - lp[L_LOCK]) * abs(v)
+    r = lp[L_R]
+    if omega * direction * r >= floor and ahead * direction * r >= floor:
+        ls[S_LOCK] = 0.0
+        return t_z
+    braking_nm = max(0.0, -direction * torque_nm) if math.isfinite(torque_nm) else 0.0
+    t_z = direction * min(lp[L_TMAX], 10.0 * braking_nm)
+    ls[S_LOCK] = 1.0
+    ls[S_CMD] = t_z
+    return t_z
+
+
+@_njit
+def _track_adaptive(tracking, loop, lp, ls, omega, v, torque_nm, s_d, dt_s, accel, s_d_rate, sample):
+    """AdaptiveSlipController._track: the raw command; (v_f, e, e_t, xi_a0, xi_a1, has_xi_a) in sample."""
+    hz = lp[L_VFHZ]
+    if hz > 0.0:
+        if ls[S_INBAND] == 0.0 or not math.isfinite(ls[S_VF]):
+            ls[S_VF] = v
+        else:
+            ls[S_VF] += (1.0 - math.exp(-2.0 * math.pi * hz * dt_s)) * (v - ls[S_VF])
+        v = ls[S_VF]
+    r, j, m = lp[L_R], lp[L_J], lp[L_M]
+    s = (omega * r - v) / v
+    mu0 = _mu59(lp[L_MU], lp[L_SMAX], lp[L_KAPPA], s)
+    if tracking == 0:  # SlipTracking.outer, xi_f of (13)
+        e = s - s_d
+        inv_v = 1.0 / v
+        xi0 = -inv_v * (r * r / j + (s + 1.0) / m) * lp[L_N0] * mu0
+        xi1 = -r / j * inv_v * (lp[L_BT] * omega)
+        xi2 = (s + 1.0) / m * inv_v * _res0(lp[L_CF], lp[L_AF], lp[L_BF], v)
+        f_hat = ls[S_TH0] * xi0 + ls[S_TH1] * xi1 + ls[S_TH2] * xi2
+        jv_r = j * v / r
+        t_nd = jv_r * (-f_hat + s_d_rate - lp[L_K] * e)
+        alpha = -e / jv_r
+    else:  # SlipVelocityTracking.outer, xi_f of (48)
+        e = (omega * r - v) - s_d * v
+        xi0 = (-r * r / j - 1.0 / m) * lp[L_N0] * mu0
+        xi1 = -r / j * (lp[L_BT] * omega)
+        xi2 = _res0(lp[L_CF], lp[L_AF], lp[L_BF], v) / m
+        f_hat = ls[S_TH0] * xi0 + ls[S_TH1] * xi1 + ls[S_TH2] * xi2
+        v_sd_rate = s_d_rate * v + s_d * accel
+        j_r = j / r
+        t_nd = j_r * (-f_hat + v_sd_rate - lp[L_K] * e)
+        alpha = -e / j_r
+    if ls[S_INBAND] == 0.0:
+        if loop != 0:
+            ls[S_Y] = t_nd
+        ls[S_INBAND] = 1.0
+    xa0 = xa1 = math.nan
+    has_xi_a = 0.0
+    if loop == 0:  # TorqueInput
+        t_z = t_nd
+        e_t = torque_nm - t_nd
+    elif loop == 1:  # KnownLag, (20)/(51)
+        e_t = torque_nm - t_nd
+        t_nd_rate = lp[L_BD] * (t_nd - ls[S_Y])
+        t_z = lp[L_TAU0] / lp[L_GAMMA0] * (t_nd_rate + torque_nm / lp[L_TAU0] - lp[L_KT] * e_t + alpha)
+    elif loop == 2:  # AdaptiveLag, (29), (30)/(53)
+        e_t = torque_nm - t_nd
+        xa0, xa1 = -(lp[L_BD] * (t_nd - ls[S_Y])), -lp[L_P1] * torque_nm
+        t_z = (-(ls[S_A0] * xa0 + ls[S_A1] * xa1) - lp[L_KT] * e_t + alpha) / lp[L_P2]
+        has_xi_a = 1.0
+    else:  # CommandFilter, (34)-(37)/(55)
+        z = ls[S_Y]
+        e_t = torque_nm - z
+        xa0, xa1 = lp[L_BETA] * (z - t_nd), -lp[L_P1] * torque_nm
+        t_z = (-(ls[S_A0] * xa0 + ls[S_A1] * xa1) - lp[L_KFT] * e_t + alpha) / lp[L_P2]
+        has_xi_a = 1.0
+    sample[0], sample[1], sample[2], sample[3], sample[4], sample[5] = v, e, e_t, xa0, xa1, has_xi_a
+    ls[S_S], ls[S_SD], ls[S_ERR], ls[S_TND], ls[S_TERR] = s, s_d, e, t_nd, e_t
+    ls[S_XI0], ls[S_XI1], ls[S_XI2] = xi0, xi1, xi2
+    return t_z
+
+
+@_njit
+def _adapt_adaptive(tracking, loop, lp, ls, saturated, dt_s, sample, decay):
+    """AdaptiveSlipController._adapt (steps 4-6); False where the readable one raises OverflowError."""
+    v, e, e_t, xa0, xa1, has_xi_a = sample[0], sample[1], sample[2], sample[3], sample[4], sample[5]
+    if not saturated:
+        q = e_t / lp[L_TSCALE]
+        q2 = q ** 2
+        if math.isinf(q2) and math.isfinite(q):  # float ** 2 overflowing raises in CPython
+            return False
+        e_norm = math.sqrt(e * e + q2)
+        leak = lp[L_SIGMA] * e_norm
+        if tracking == 0 and lp[L_VREF] > 0.0:
+            ratio = v / lp[L_VREF]
+            scale = ratio * ratio
+        else:
+            scale = 1.0
+        rate = dt_s * scale
+        ls[S_TH0] += rate * lp[L_G0] * (e * ls[S_XI0] - leak * ls[S_TH0])
+        ls[S_TH1] += rate * lp[L_G1] * (e * ls[S_XI1] - leak * ls[S_TH1])
+        ls[S_TH2] += rate * lp[L_G2] * (e * ls[S_XI2] - leak * ls[S_TH2])
+        if has_xi_a != 0.0:
+            ls[S_A0] += dt_s * lp[L_U0] * (e_t * xa0 - leak * ls[S_A0])
+            ls[S_A1] += dt_s * lp[L_U1] * (e_t * xa1 - leak * ls[S_A1])
+    if loop != 0:
+        u = ls[S_TND]
+        ls[S_Y] = u + (ls[S_Y] - u) * decay
+    return True
+
+
+@_njit
+def _law_step(adaptive, tracking, loop, lp, ls, omega, v, torque_nm, s_d, dt_s, accel, s_d_rate, sample, decay):
+    """SlipLaw.step for the adaptive laws (adaptive = 1) and SlipPI (0): the command T_z."""
+    ls[S_DT] = dt_s if math.isfinite(dt_s) else 0.0
+    ls[S_TQ] = torque_nm if math.isfinite(torque_nm) else 0.0
+    # the guard
+    status = -1.0
+    if not (math.isfinite(omega) and math.isfinite(v) and math.isfinite(torque_nm) and math.isfinite(s_d)
+            and math.isfinite(dt_s) and math.isfinite(accel) and math.isfinite(s_d_rate)) or dt_s <= 0.0:
+        status = _INVALID
+    else:
+        if v != 0.0:
+            ls[S_DIR] = 1.0 if v > 0.0 else -1.0
+        speed = abs(v)
+        if speed <= lp[L_VMIN]:
+            status = _BELOW
+        elif speed >= lp[L_VMAX]:
+            status = _ABOVE
+    if status >= 0.0:
+        return _brake_safety(lp, ls, _ramp(lp, ls, status, s_d, dt_s), omega, v, torque_nm, s_d)
+    if adaptive:
+        raw = _track_adaptive(tracking, loop, lp, ls, omega, v, torque_nm, s_d, dt_s, accel, s_d_rate, sample)
+    else:  # SlipPI._track
+        s = (omega * lp[L_R] - v) / v
+        e = s_d - s
+        if ls[S_INBAND] == 0.0 and lp[L_KI] > 0.0:
+            ls[S_INT] = (torque_nm - lp[L_FF] - lp[L_KP] * e) / lp[L_KI]
+        ls[S_PIE] = e
+        ls[S_S], ls[S_SD], ls[S_ERR] = s, s_d, -e
+        raw = lp[L_FF] + lp[L_KP] * e + lp[L_KI] * (ls[S_INT] + e * dt_s)
+    if not math.isfinite(raw):
+        return _restart(adaptive, lp, ls, s_d, dt_s)
+    t_max = lp[L_TMAX]
+    saturated = True
+    if raw > t_max:
+        t_z = t_max
+    elif raw < -t_max:
+        t_z = -t_max
+    else:
+        t_z, saturated = raw, False
+    t_z = _taper(lp, ls, t_z, v, s_d)
+    if adaptive:
+        if not _adapt_adaptive(tracking, loop, lp, ls, saturated, dt_s, sample, decay):
+            return _restart(adaptive, lp, ls, s_d, dt_s)
+        finite = True
+        for i in (S_TH0, S_TH1, S_TH2, S_A0, S_A1):
+            finite = finite and math.isfinite(ls[i])
+    else:  # SlipPI._adapt: conditional integration
+        e = ls[S_PIE]
+        if not saturated or (raw > t_z) != (e > 0.0):
+            ls[S_INT] += e * dt_s
+        ls[S_TND] = t_z
+        finite = math.isfinite(ls[S_INT])
+    if not finite:
+        return _restart(adaptive, lp, ls, s_d, dt_s)
+    ls[S_CMD] = t_z
+    ls[S_STATUS] = _SAT if saturated else _TRACK
+    ls[S_INBAND] = 1.0
+    return _brake_safety(lp, ls, t_z, omega, v, torque_nm, s_d)
+
+
+# -- the plant (EP07Bogie) -----------------------------------------------------------------------------
+@_njit
+def _curve_index(rc_t, t_s):
+    """EP07BogieParams.curve_at as an index: -1 the base curve, else the last change at or before t."""
+    idx = -1
+    for i in range(rc_t.shape[0]):
+        if rc_t[i] <= t_s:
+            idx = i
+    return idx
+
+
+@_njit
+def _set_curve(pv, base, rc_mu, rc_smax, rc_kappa, idx):
+    if idx < 0:
+        pv[E_MU], pv[E_SMAX], pv[E_KAPPA] = base[0], base[1], base[2]
+    else:
+        pv[E_MU], pv[E_SMAX], pv[E_KAPPA] = rc_mu[idx], rc_smax[idx], rc_kappa[idx]
+
+
+@_njit
+def closed_loop(k0, k1, block, ps, pv, base, friction, resistance, rc_t, rc_mu, rc_smax, rc_kappa, n_sub, h,
+                rng, rng2, sp, ss, dl_t, dl_v, est_kind, ep, es, law_kind, tracking, loop, lp, ls,
+                uses_accel, sup_state, stop_below, prof_t, prof_s, dt, law_r):
+    """Control steps k0 .. k1-1 of run_closed_loop (its loop body, in its order). Returns
+    (the step it stopped before, 0) or (k, 1) when the law gave a non-finite command at k."""
+    nan = math.nan
+    sample = np.empty(6)
+    rhs_out = np.empty(4)
+    decay = math.exp(-(lp[L_BETA] if loop == 3 else lp[L_BD]) * dt)
+    adaptive = law_kind == 1
+    for k in range(k0, k1):
+        t = ps[P_T]
+        # plant.measure(): the acceleration with the command and curve of the last period
+        _set_curve(pv, base, rc_mu, rc_smax, rc_kappa, int(ps[P_CURVE]))
+        _ep07_rhs(t, ps[:4], ps[P_CMD], pv, friction, resistance, rhs_out)
+        omega_m, v_m, accel_m = _measure(rng, rng2, sp, ss, dl_t, dl_v, t, ps[0], ps[1], rhs_out[1])
+        torque_m = ps[2]
+        # plant.truth()
+        omega, v = ps[0], ps[1]
+        sreg = pv[E_SREG]
+        den = v if abs(v) >= sreg else math.copysign(sreg, v)
+        s_true = (omega * pv[E_R] - v) / den
+        _set_curve(pv, base, rc_mu, rc_smax, rc_kappa, _curve_index(rc_t, t))
+        factor = (7.5 / (3.6 * abs(v) + 44.0) + 0.161) / _CK_AT_REST if pv[E_CK] != 0.0 else 1.0
+        mu = _mu59(pv[E_MU], pv[E_SMAX], pv[E_KAPPA], s_true) * factor
+        normal = pv[E_N0] * (1.0 + pv[E_OSC] * math.sin(2.0 * math.pi * pv[E_FN] * t))
+        if stop_below == stop_below and abs(v) < stop_below:
+            return k, 0
+        # the slip profile
+        s_d, s_d_rate = prof_s[0], 0.0
+        if t > prof_t[0]:
+            s_d = prof_s[prof_s.shape[0] - 1]
+            for i in range(prof_t.shape[0] - 1):
+                if t < prof_t[i + 1]:
+                    s_d_rate = (prof_s[i + 1] - prof_s[i]) / (prof_t[i + 1] - prof_t[i])
+                    s_d = prof_s[i] + s_d_rate * (t - prof_t[i])
+                    break
+        if est_kind > 0:
+            _est_step(est_kind == 1, ep, es, omega_m, v_m, accel_m, torque_m, dt)
+            w_in, v_in, a_in = es[X_OMEGA], es[X_V], es[X_ACC]
+            e_w, e_v, e_s, e_r = es[X_OMEGA], es[X_V], es[X_SLIP], es[X_SRATE]
+        else:
+            w_in, v_in, a_in = omega_m, v_m, accel_m if uses_accel else 0.0
+            e_w = e_v = e_s = e_r = nan
+        t_z = _law_step(adaptive, tracking, loop, lp, ls, w_in, v_in, torque_m, s_d, dt, a_in, s_d_rate,
+                        sample, decay)
+        if adaptive:
+            fs = ls[S_Y] if loop != 0 else nan
+            c_mu, c_f1, c_f2, a_1, a_2 = ls[S_TH0], ls[S_TH1], ls[S_TH2], ls[S_A0], ls[S_A1]
+        else:
+            fs = c_mu = c_f1 = c_f2 = a_1 = a_2 = nan
+        slip_measured = (omega_m * law_r - v_m) / v_m if v_m != 0.0 else nan
+        col = block[:, k]
+        col[0], col[1], col[2], col[3], col[4], col[5], col[6] = t, s_true, s_d, v, omega, t_z, ps[2]
+        col[7], col[8], col[9] = ls[S_TND], fs, mu * normal
+        col[10], col[11], col[12] = pv[E_MU] * factor * normal, normal, ps[3]
+        col[13], col[14], col[15], col[16], col[17] = c_mu, c_f1, c_f2, a_1, a_2
+        col[18] = 1.0 if ls[S_STATUS] == _TRACK or ls[S_STATUS] == _SAT else 0.0
+        col[19], col[20], col[21], col[22], col[23], col[24] = omega_m, v_m, slip_measured, accel_m, torque_m, s_d_rate
+        col[25], col[26], col[27], col[28], col[29], col[30] = e_w, e_v, e_s, e_r, s_d, sup_state
+        # plant.step(t_z, dt)
+        if not math.isfinite(t_z):
+            return k, 1
+        ps[P_CMD] = t_z
+        idx = _curve_index(rc_t, t)
+        ps[P_CURVE] = idx
+        if pv[E_LAG] == 0.0:
+            ps[2] = pv[E_GAIN] * t_z
+        _set_curve(pv, base, rc_mu, rc_smax, rc_kappa, idx)
+        x = ep07_rk4(t, ps[:4], t_z, h, n_sub, pv, friction, resistance)
+        ps[0], ps[1], ps[2], ps[3] = x[0], x[1], x[2], x[3]
+        ps[P_T] = t + dt
+    return k1, 0
+
+
+# -- the Python side: what is covered, packing the objects' state in, and back out ------------------
+def coverage(plant, law, estimator=None, supervisor=None) -> str | None:
+    """None when the kernel covers this run (then ``run_closed_loop`` uses it), else the reason it
+    does not (then the readable loop runs)."""
+    from railslip_control.estimation.kalman import AxleEstimator
+    from railslip_control.laws import theorems
+    from railslip_control.laws.pi_slip import SlipPI
+    from railslip_control.models.adhesion import AdhesionCurve59
+    from railslip_control.supervision.readhesion import ReadhesionSupervisor
+    from railslip_sim.plants.ep07_bogie import EP07Bogie
+
+    if not compiled.enabled():
+        return compiled.REASON if not compiled.AVAILABLE else "RAILSLIP_COMPILED=0"
+    if type(plant) is not EP07Bogie:
+        return f"plant {type(plant).__name__} (the kernel has the EP07 bogie)"
+    if plant.use_compiled is False or plant.integrator != "rk4":
+        return "the plant is set to integrate in pure Python"
+    if plant._pack() is None or not all(type(c.curve) is AdhesionCurve59 for c in plant.params.rail_changes):
+        return "plant tables or adhesion curves of a kind the kernel does not know"
+    if type(law) not in (*theorems.ADAPTIVE_LAWS.values(), SlipPI):
+        return f"law {law.name} (the kernel has Theorems 1-6, the torque-input variants and pi_slip)"
+    if type(law.model.adhesion) is not AdhesionCurve59:
+        return f"the law's adhesion model is {type(law.model.adhesion).__name__}, not eq. (59)"
+    if law.command_window is not None:
+        return "a command window is set on the law"
+    if estimator is not None and type(estimator) is not AxleEstimator:
+        return f"estimator {type(estimator).__name__}"
+    if supervisor is not None and (type(supervisor) is not ReadhesionSupervisor or supervisor.settings.enabled
+                                   or supervisor.peak_seeker is not None):
+        return "the re-adhesion supervisor or the peak seeker is on"
+    return None
+
+
+_LAW_STATE = (("command_nm", S_CMD), ("s", S_S), ("s_d", S_SD), ("error", S_ERR), ("t_nd", S_TND),
+              ("torque_error", S_TERR), ("_handover_nm", S_HANDOVER), ("_direction", S_DIR),
+              ("_omega_prev", S_OPREV), ("_omega_rate", S_ORATE), ("_dt_s", S_DT), ("_torque_nm", S_TQ))
+_EST_STATE = (("omega_rad_s", X_OMEGA), ("v_m_s", X_V), ("accel_m_s2", X_ACC), ("slip", X_SLIP),
+              ("slip_rate_1_s", X_SRATE), ("adhesion_force_n", X_FOUT), ("_torque_prev", X_TPREV), ("w", X_W),
+              ("v", X_VV), ("f", X_F), ("p11", X_P11), ("p12", X_P12), ("p13", X_P13), ("p22", X_P22),
+              ("p23", X_P23), ("p33", X_P33), ("status", X_STATUS))
+
+
+def _law_arrays(law):
+    from railslip_control.laws.pi_slip import SlipPI
+
+    m, lim = law.model, law.limits
+    lp = np.zeros(L_COUNT)
+    lp[[L_R, L_J, L_M, L_N0]] = m.wheel_radius_m, m.wheel_inertia_kg_m2, m.mass_kg, m.n0
+    lp[[L_MU, L_SMAX, L_KAPPA]] = m.adhesion.mu_max, m.adhesion.s_max, m.adhesion.kappa
+    lp[[L_BT, L_AF, L_BF, L_CF]] = (m.friction_coeff_nm_s_rad, m.resistance_linear_n_s_m,
+                                    m.resistance_quadratic_n_s2_m2, m.resistance_constant_n)
+    lp[[L_TMAX, L_VMIN, L_VMAX, L_GUARD, L_RAMP, L_HANDOVER, L_HOLD, L_LOCK]] = (
+        lim.torque_max_nm, lim.v_min_m_s, lim.v_max_m_s, lim.guard_torque_nm, lim.torque_ramp_nm_s,
+        lim.handover_speed_m_s, lim.holding_torque_nm, lim.lock_slip)
+    ls = np.full(S_COUNT, math.nan)
+    for name, i in _LAW_STATE:
+        ls[i] = getattr(law, name)
+    ls[S_STATUS] = float(STATUS.index(law.status))
+    ls[S_INBAND], ls[S_LOCK], ls[S_RESTARTS] = float(law._in_band), float(law.lock_release), float(law.restarts)
+    if isinstance(law, SlipPI):
+        g = law.gains
+        lp[[L_KP, L_KI, L_FF]] = g.kp_nm, g.ki_nm_s, g.feedforward_nm
+        ls[S_INT], ls[S_PIE] = law.integral, law._e
+        return 0, 0, 0, lp, ls
+    g = law.gains
+    lp[[L_K, L_KT, L_KFT, L_SIGMA, L_BETA, L_BD, L_TSCALE, L_VREF, L_VFHZ, L_TAU0, L_GAMMA0, L_P1, L_P2]] = (
+        g.k, g.k_t, g.k_ft, g.sigma, g.beta, g.derivative_filter_rad_s, g.torque_error_scale_nm,
+        g.adaptation_reference_speed_m_s, g.velocity_filter_hz, g.tau0_s, g.gamma0, g.p1, g.p2)
+    lp[[L_G0, L_G1, L_G2]] = g.gamma
+    lp[[L_U0, L_U1]] = g.upsilon
+    ls[[S_TH0, S_TH1, S_TH2]] = law.theta
+    ls[[S_A0, S_A1]] = law.a
+    ls[[S_XI0, S_XI1, S_XI2]] = law.xi_f
+    ls[S_VF] = law.velocity_filtered
+    loop = {"torque_input": 0, "known_lag": 1, "adaptive_lag": 2, "command_filter": 3}[law.loop.name]
+    if loop:
+        ls[S_Y] = law.loop.filter_state
+    return 1, 0 if law.tracking.name == "slip" else 1, loop, lp, ls
+
+
+def _law_back(law, ls) -> None:
+    from railslip_control.laws.pi_slip import SlipPI
+
+    for name, i in _LAW_STATE:
+        setattr(law, name, float(ls[i]))
+    law.status = STATUS[int(ls[S_STATUS])]
+    law._in_band, law.lock_release = bool(ls[S_INBAND]), bool(ls[S_LOCK])
+    law.window_bound = False
+    if int(ls[S_RESTARTS]) != law.restarts:
+        law.restarts = int(ls[S_RESTARTS])
+    if isinstance(law, SlipPI):
+        law.integral, law._e = float(ls[S_INT]), float(ls[S_PIE])
+        return
+    law.theta = [float(x) for x in ls[[S_TH0, S_TH1, S_TH2]]]
+    law.a = [float(x) for x in ls[[S_A0, S_A1]]]
+    law.xi_f = tuple(float(x) for x in ls[[S_XI0, S_XI1, S_XI2]])
+    law.velocity_filtered = float(ls[S_VF])
+    law._sample = None
+    if law.loop.name != "torque_input":
+        (law.loop.filter if law.loop.name == "command_filter" else law.loop.derivative).y = float(ls[S_Y])
+
+
+def _est_arrays(est):
+    ep = np.zeros(Q_COUNT)
+    es = np.full(X_COUNT, math.nan)
+    if est is None:
+        return 0, ep, es
+    m, st = est.model, est.settings
+    ep[[Q_R, Q_J, Q_M, Q_BT, Q_AF, Q_BF, Q_CF]] = (
+        m.wheel_radius_m, m.wheel_inertia_kg_m2, m.mass_kg, m.friction_coeff_nm_s_rad, m.resistance_linear_n_s_m,
+        m.resistance_quadratic_n_s2_m2, m.resistance_constant_n)
+    ep[[Q_RW, Q_RV, Q_RA, Q_TN, Q_FD, Q_VD, Q_DELAY, Q_GATE]] = (
+        st.wheel_speed_noise_rad_s, st.velocity_noise_m_s, st.accel_noise_m_s2, st.torque_noise_nm,
+        st.adhesion_force_drift_n, st.velocity_drift_m_s, st.velocity_delay_s, st.gate_sigma)
+    ep[[Q_PRIOR, Q_VMIN, Q_VMAX]] = est.force_prior_n, est.limits.v_min_m_s, est.limits.v_max_m_s
+    for name, i in _EST_STATE:
+        es[i] = getattr(est, name, math.nan)
+    es[X_RUN] = float(est.running)
+    es[[X_REJ0, X_REJ1, X_REJ2]] = est._rejects
+    es[X_RESETS], es[X_REJECTED] = est.resets, est.rejected
+    return 1 if est.passthrough else 2, ep, es
+
+
+def _est_back(est, es) -> None:
+    if est is None:
+        return
+    for name, i in _EST_STATE:
+        if name in ("w", "v", "f", "p11", "p12", "p13", "p22", "p23", "p33") and not hasattr(est, name) \
+                and math.isnan(es[i]):
+            continue  # the filter never started: the readable one has no such attribute either
+        setattr(est, name, float(es[i]))
+    est.running = bool(es[X_RUN])
+    est._rejects = [int(x) for x in es[[X_REJ0, X_REJ1, X_REJ2]]]
+    est.resets, est.rejected = int(es[X_RESETS]), int(es[X_REJECTED])
+
+
+def _sensor_arrays(chain, n: int):
+    m = chain.model
+    sp = np.array([m.wheel_speed_noise_rad_s, m.wheel_speed_noise_relative, m.wheel_speed_noise_band_hz,
+                   m.encoder_pulses_per_rev, m.wheel_speed_quantum_rad_s, m.velocity_noise_m_s,
+                   m.velocity_noise_relative, m.velocity_noise_band_hz, m.velocity_delay_s, m.outlier_probability,
+                   m.outlier_relative, m.accel_noise_m_s2], dtype=np.float64)
+    line = chain.delay_line
+    dl_t = np.empty(len(line) + n + 1)
+    dl_v = np.empty(len(line) + n + 1)
+    for i, (t, v) in enumerate(line):
+        dl_t[i], dl_v[i] = t, v
+    ss = np.array([chain.last_t_s, chain.omega_noise.n, chain.v_noise.n, chain.angle_rad, chain.last_omega,
+                   chain.last_count, 0.0, len(line)], dtype=np.float64)
+    return sp, ss, dl_t, dl_v
+
+
+def _sensor_back(chain, ss, dl_t, dl_v) -> None:
+    chain.last_t_s, chain.omega_noise.n, chain.v_noise.n = float(ss[C_LAST_T]), float(ss[C_WN]), float(ss[C_VN])
+    chain.angle_rad, chain.last_omega, chain.last_count = float(ss[C_ANGLE]), float(ss[C_LAST_W]), int(ss[C_LAST_COUNT])
+    head, tail = int(ss[C_HEAD]), int(ss[C_TAIL])
+    chain.delay_line = [(float(dl_t[i]), float(dl_v[i])) for i in range(head, tail)]
+
+
+def run_kernel(plant, law, scenario, block, estimator=None, supervisor=None, progress=None) -> int:
+    """The loop of ``run_closed_loop`` compiled, writing ``block`` (TRACE_FIELDS x steps); returns
+    the number of steps run. The caller checked :func:`coverage`."""
+    from railslip_sim.plants.protocol import substeps
+
+    dt = scenario.control_period_s
+    n = block.shape[1]
+    p = plant.params
+    packed = plant._pack()
+    pv = packed[0].copy()
+    base = np.array([p.adhesion.mu_max, p.adhesion.s_max, p.adhesion.kappa])
+    changes = p.rail_changes
+    rc = [np.array([getattr(c, "t_s") if k == "t_s" else getattr(c.curve, k) for c in changes], dtype=np.float64)
+          for k in ("t_s", "mu_max", "s_max", "kappa")]
+    curve = plant._curve
+    idx = -1 if curve is p.adhesion or not any(c.curve is curve for c in changes) else \
+        max(i for i, c in enumerate(changes) if c.curve is curve)
+    ps = np.array([*plant.x, plant.t_s, plant.command_nm, idx], dtype=np.float64)
+    n_sub, h = substeps(dt, p.plant_step_s)
+    chain = plant.sensor_chain
+    sp, ss, dl_t, dl_v = _sensor_arrays(chain, n)
+    est_kind, ep, es = _est_arrays(estimator)
+    law_kind, tracking, loop, lp, ls = _law_arrays(law)
+    sup_state = supervisor.state_code if supervisor is not None else math.nan
+    stop = scenario.stop_below_m_s
+    prof = scenario.slip_profile.points
+    prof_t = np.array([t for t, _ in prof], dtype=np.float64)
+    prof_s = np.array([s for _, s in prof], dtype=np.float64)
+    chunk = n if progress is None else max(1, n // 20)
+    k = err = 0
+    k0 = 0
+    while k0 < n:
+        k1 = min(n, k0 + chunk)
+        k, err = closed_loop(k0, k1, block, ps, pv, base, packed[1], packed[2], *rc, n_sub, h, plant.rng,
+                             chain.outlier_rng, sp, ss, dl_t, dl_v, est_kind, ep, es, law_kind, tracking, loop, lp,
+                             ls, law.uses_acceleration, sup_state, math.nan if stop is None else float(stop),
+                             prof_t, prof_s, dt, law.model.wheel_radius_m)
+        if progress is not None:
+            progress(k / n)
+        if err or k < k1:
+            break
+        k0 = k1
+    plant.x = [float(x) for x in ps[:4]]
+    plant.t_s, plant.command_nm = float(ps[P_T]), float(ps[P_CMD])
+    plant._curve = p.adhesion if int(ps[P_CURVE]) < 0 else changes[int(ps[P_CURVE])].curve
+    _sensor_back(chain, ss, dl_t, dl_v)
+    _est_back(estimator, es)
+    _law_back(law, ls)
+    if err:
+        raise ValueError(f"{type(plant).__name__}.step: non-finite torque command {float(block[5, k])!r}")
+    return k
