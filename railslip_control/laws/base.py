@@ -315,7 +315,8 @@ class AdaptiveSlipController(SlipLaw):
         return self.loop.filter_state
 
     def state_finite(self) -> bool:
-        return all(math.isfinite(x) for x in (*self.theta, *self.a))
+        th, a, isfinite = self.theta, self.a, math.isfinite  # a plain chain: a generator costs ~0.4 us a step
+        return isfinite(th[0]) and isfinite(th[1]) and isfinite(th[2]) and isfinite(a[0]) and isfinite(a[1])
 
     def adaptive_state(self) -> tuple[float, float, float, float, float, float]:
         th, a = self.theta, self.a
@@ -323,7 +324,7 @@ class AdaptiveSlipController(SlipLaw):
 
     def _filtered_velocity(self, v_m_s: float, dt_s: float) -> float:
         """Step 0: the optional low-pass on the measured velocity (Gains.velocity_filter_hz)."""
-        hz = self.gains.velocity_filter_hz
+        hz = self.settings.velocity_filter_hz  # self.gains, without the property call (hot path)
         if hz > 0.0:
             if not self._in_band or not math.isfinite(self.velocity_filtered):
                 self.velocity_filtered = v_m_s
@@ -336,10 +337,11 @@ class AdaptiveSlipController(SlipLaw):
     def _outer(self, omega_rad_s, v_m_s, s_d, dt_s, accel_m_s2, s_d_rate_1_s):
         """Steps 0 and 2: the (filtered) v, the slip s and the outer loop's (e, xi, T_Nd, alpha);
         returns (v, s, outer); shared by every law that specialises the torque loop."""
-        v_m_s = self._filtered_velocity(v_m_s, dt_s)
+        if self.settings.velocity_filter_hz > 0.0:
+            v_m_s = self._filtered_velocity(v_m_s, dt_s)
         s = slip(omega_rad_s, v_m_s, self.model.wheel_radius_m)
         return v_m_s, s, self.tracking.outer(
-            self.theta, self.gains.k, s, omega_rad_s, v_m_s, accel_m_s2, s_d, s_d_rate_1_s)
+            self.theta, self.settings.k, s, omega_rad_s, v_m_s, accel_m_s2, s_d, s_d_rate_1_s)
 
     def _track(self, omega_rad_s, v_m_s, torque_nm, s_d, dt_s, accel_m_s2, s_d_rate_1_s) -> float:
         """Steps 0, 2 and 3 of the module docstring: (filtered) v, outer loop, torque loop."""
@@ -355,16 +357,19 @@ class AdaptiveSlipController(SlipLaw):
     def _adapt(self, raw_nm: float, t_z_nm: float, saturated: bool, dt_s: float) -> None:
         """Steps 4-6: the adaptive laws (frozen while clipped), then the torque loop's filters."""
         v_m_s, e, xi, e_t, xi_a = self._sample
-        g = self.gains
+        g = self.settings  # the Gains
         if not saturated:
             e_norm = math.sqrt(e * e + (e_t / g.torque_error_scale_nm) ** 2)
             leak = g.sigma * e_norm
-            th, gm = self.theta, g.gamma
             rate = dt_s * self.tracking.adaptation_scale(v_m_s, g.adaptation_reference_speed_m_s)
-            for i in range(3):
-                th[i] += rate * gm[i] * (e * xi[i] - leak * th[i])
-            if xi_a is not None:
-                a, up = self.a, g.upsilon
-                for i in range(2):
-                    a[i] += dt_s * up[i] * (e_t * xi_a[i] - leak * a[i])
+            # theta_f += dt (e Gamma xi_f - sigma ||e|| Gamma theta_f), written out per entry (a loop or a
+            # comprehension over three entries costs the step 0.3-1 us in CPython)
+            c_mu, c_f1, c_f2 = self.theta
+            g_mu, g_f1, g_f2 = g.gamma
+            self.theta = [c_mu + rate * g_mu * (e * xi[0] - leak * c_mu), c_f1 + rate * g_f1 * (e * xi[1] - leak * c_f1),
+                          c_f2 + rate * g_f2 * (e * xi[2] - leak * c_f2)]
+            if xi_a is not None:  # a += dt (e_T Upsilon xi_T - sigma ||e|| Upsilon a)
+                a_1, a_2 = self.a
+                u_1, u_2 = g.upsilon
+                self.a = [a_1 + dt_s * u_1 * (e_t * xi_a[0] - leak * a_1), a_2 + dt_s * u_2 * (e_t * xi_a[1] - leak * a_2)]
         self.loop.advance(self.t_nd, dt_s)

@@ -151,6 +151,7 @@ class CommandFilter(TorqueInput):
     def __init__(self, gains: Gains) -> None:
         super().__init__(gains)
         self.filter = FirstOrderFilter(gains.beta)
+        self.p1, self.p2 = gains.p1, gains.p2  # p_1, p_2 of (27), once (the loop is rebuilt on retune)
 
     def reset(self, t_nd: float) -> None:
         self.filter.reset(t_nd)
@@ -159,8 +160,8 @@ class CommandFilter(TorqueInput):
         g = self.gains
         z = self.filter.y
         e_ft = torque_nm - z
-        xi_ft = (g.beta * (z - t_nd), -g.p1 * torque_nm)
-        t_z = (-(a[0] * xi_ft[0] + a[1] * xi_ft[1]) - g.k_ft * e_ft + alpha) / g.p2
+        xi_ft = (g.beta * (z - t_nd), -self.p1 * torque_nm)
+        t_z = (-(a[0] * xi_ft[0] + a[1] * xi_ft[1]) - g.k_ft * e_ft + alpha) / self.p2
         return t_z, e_ft, xi_ft
 
     def advance(self, t_nd: float, dt_s: float) -> None:

@@ -671,7 +671,8 @@ def coverage(plant, law, estimator=None, supervisor=None) -> str | None:
     if plant._pack() is None or not all(type(c.curve) is AdhesionCurve59 for c in plant.params.rail_changes):
         return "plant tables or adhesion curves of a kind the kernel does not know"
     if type(law) not in (*theorems.ADAPTIVE_LAWS.values(), SlipPI):
-        return f"law {law.name} (the kernel has Theorems 1-6, the torque-input variants and pi_slip)"
+        name = getattr(law, "name", type(law).__name__)
+        return f"law {name} (the kernel has Theorems 1-6, the torque-input variants and pi_slip)"
     if type(law.model.adhesion) is not AdhesionCurve59:
         return f"the law's adhesion model is {type(law.model.adhesion).__name__}, not eq. (59)"
     if law.command_window is not None:
