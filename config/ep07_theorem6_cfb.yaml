@@ -1,6 +1,7 @@
 # EP07 bogie, law "theorem6_cfb": Theorem 6 made saturation-aware (bounded T_Nd and command filter,
 # compensated tracking errors; railslip_control/laws/saturation_aware.py) with the re-adhesion
-# supervisor on (railslip_control/supervision/readhesion.py). Beyond the paper: docs/adhesion_loss.md.
+# supervisor on (railslip_control/supervision/readhesion.py; it glides the reference down from the slip's
+# peak after a trip and hands back through the peak seeker). Beyond the paper: docs/adhesion_loss.md.
 # The gains are those of ep07_theorem6.yaml (tau = 0.3 s drive, tau_0 = 0.2 s).
 /**:
   ros__parameters:
@@ -10,4 +11,4 @@
       gamma: [0.2, 0.02, 0.02]
       adaptation_reference_speed_m_s: 0.0
       filter_rate_margin: 0.7
-    supervisor: {enabled: true}
+    supervisor: {enabled: true, glide_rate_1_s: 10.0, hold_s: 0.1, hand_back: peak_seeking}

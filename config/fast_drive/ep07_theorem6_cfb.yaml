@@ -11,4 +11,4 @@
       adaptation_reference_speed_m_s: 0.0
       filter_rate_margin: 0.7
       tau0_s: 0.033
-    supervisor: {enabled: true}
+    supervisor: {enabled: true, glide_rate_1_s: 10.0, hold_s: 0.1, hand_back: peak_seeking}

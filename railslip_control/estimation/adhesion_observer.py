@@ -100,6 +100,12 @@ class PeakSeeker:
         self._hp_state = math.nan
         self._mu_prev = math.nan
 
+    def start(self, s_star: float) -> None:
+        """Restart the seeking from |s*| = ``s_star`` (clipped to [s_min, s_max]) instead of |s_d|:
+        the re-adhesion supervisor's hand-back starts it at its recovery reference."""
+        self.reset()
+        self.s_star = min(max(abs(s_star), self.settings.s_min), self.settings.s_max)
+
     def step(self, omega_rad_s: float, torque_nm: float, s_d: float, s_d_rate_1_s: float,
              dt_s: float) -> tuple[float, float]:
         st = self.settings
@@ -110,8 +116,9 @@ class PeakSeeker:
         if not (math.isfinite(mu) and math.isfinite(s_d)):
             self.reset()
             return s_d, s_d_rate_1_s
-        if not math.isfinite(self.s_star):
-            self.s_star = min(max(abs(s_d), st.s_min), st.s_max)
+        if not math.isfinite(self._hp_state):
+            if not math.isfinite(self.s_star):
+                self.s_star = min(max(abs(s_d), st.s_min), st.s_max)
             self._hp_state, self._mu_prev = 0.0, sign * mu
         w = 2.0 * math.pi * st.dither_hz
         # high-pass of mu (first order at f/2), demodulated, low-passed (first order at f/4)

@@ -274,10 +274,14 @@ class ControllerCore:
         self._retune_pending = False
         # the adaptive laws keep theta_f, a and the filters; a baseline restarts from its command
         self.law.retune(*P.law_arguments(self.values))
-        seeker = self.supervisor.peak_seeker
-        if (P.supervisor_settings(self.values), P.peak_seeking_settings(self.values)) != (
-                self.supervisor.settings, seeker.settings if seeker is not None else P.peak_seeking_settings(
-                    {**self.values, "s_d_mode": "fixed"})):
+        sup = self.supervisor
+        front = sup.peak_seeker.settings if sup.peak_seeker is not None else P.peak_seeking_settings(
+            {**self.values, "s_d_mode": "fixed"})
+        hand_back = sup.hand_back_seeker.settings if sup.hand_back_seeker is not None else None
+        wanted_hand_back = P.peak_seeking_settings({**self.values, "s_d_mode": "peak_seeking"}) if (
+            hand_back is not None) else None
+        if (P.supervisor_settings(self.values), P.peak_seeking_settings(self.values), wanted_hand_back) != (
+                sup.settings, front, hand_back):
             self.supervisor = P.make_supervisor(self.values)
         if P.estimator_settings(self.values) != self.estimator.settings:  # else keep its state
             self.estimator = P.make_estimator(self.values)

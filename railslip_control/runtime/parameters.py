@@ -9,7 +9,7 @@ Defaults come from the dataclasses, so there is one source for each value.
 
 from __future__ import annotations
 
-from dataclasses import fields
+from dataclasses import fields, replace
 from pathlib import Path
 from typing import Any
 
@@ -24,7 +24,7 @@ from railslip_control.models.nominal_models import NominalModel
 from railslip_control.models.tsk_adhesion import TSKAdhesionModel
 from railslip_control.estimation.adhesion_observer import S_D_MODES, PeakSeeker, PeakSeekingSettings
 from railslip_control.paths import config_dir
-from railslip_control.supervision.readhesion import ReadhesionSupervisor, SupervisorSettings
+from railslip_control.supervision.readhesion import HAND_BACKS, ReadhesionSupervisor, SupervisorSettings
 from railslip_msgs_py.contract.parameters import (  # noqa: F401  (ParamSpec, flatten_params: used by others)
     BASE_PARAMS_FILE,
     ParamSpec,
@@ -157,6 +157,10 @@ CONTROLLER_PARAMETERS: tuple[ParamSpec, ...] = (
     _p("supervisor.hold_s", _S.hold_s, "s", "hold the recovery reference this long once recovered", lo=0.0, hi=60.0),
     _p("supervisor.ramp_rate_1_s", _S.ramp_rate_1_s, "1/s", "then ramp the reference back to s_d at this rate",
        lo=0.0, lo_open=True, hi=100.0),
+    _p("supervisor.glide_rate_1_s", _S.glide_rate_1_s, "1/s", "once the slip falls after a trip, glide the "
+       "reference from it to the recovery reference at this rate (first order); 0: step to it", lo=0.0, hi=1e3),
+    _p("supervisor.hand_back", _S.hand_back, "-", "after the hold: ramp to s_d, or peak_seeking: climb to the "
+       "estimated peak (peak_seeking.*) and ramp to s_d once within settle_band of it", choices=HAND_BACKS),
     # -- automatic s_d (railslip_control.estimation.adhesion_observer, docs/adhesion_loss.md; beyond the paper)
     _p("s_d_mode", _PS.mode, "-", "fixed: track s_d; peak_seeking: move it to the peak of the estimated mu(s)",
        choices=S_D_MODES),
@@ -348,8 +352,9 @@ def estimator_settings(values: dict[str, Any]) -> EstimatorSettings:
 
 
 def supervisor_settings(values: dict[str, Any]) -> SupervisorSettings:
-    return SupervisorSettings(enabled=bool(values["supervisor.enabled"]), **{
-        f.name: float(values[f"supervisor.{f.name}"]) for f in fields(SupervisorSettings) if f.name != "enabled"})
+    return SupervisorSettings(enabled=bool(values["supervisor.enabled"]), hand_back=str(values["supervisor.hand_back"]),
+                              **{f.name: float(values[f"supervisor.{f.name}"]) for f in fields(SupervisorSettings)
+                                 if f.name not in ("enabled", "hand_back")})
 
 
 def peak_seeking_settings(values: dict[str, Any]) -> PeakSeekingSettings:
@@ -361,8 +366,11 @@ def make_supervisor(values: dict[str, Any]) -> ReadhesionSupervisor:
     """A fresh re-adhesion supervisor (hands s_d on unchanged unless ``supervisor.enabled``), with
     the peak seeker in front of it when ``s_d_mode`` is peak_seeking."""
     ps = peak_seeking_settings(values)
-    seeker = PeakSeeker(build_settings(values)[0], ps) if ps.mode == "peak_seeking" else None
-    return ReadhesionSupervisor(supervisor_settings(values), seeker)
+    model = build_settings(values)[0]
+    seeker = PeakSeeker(model, ps) if ps.mode == "peak_seeking" else None
+    settings = supervisor_settings(values)
+    hand_back = PeakSeeker(model, replace(ps, mode="peak_seeking")) if settings.hand_back == "peak_seeking" else None
+    return ReadhesionSupervisor(settings, seeker, hand_back)
 
 
 def make_estimator(values: dict[str, Any]) -> AxleEstimator:

@@ -15,7 +15,22 @@ normal       s_d as given                                                       
 recovering   sign(s_d) r |s_d| (r = ``recovery_fraction``): a slip on the rising side     in band
 holding      the same, for ``hold_s`` once |s - s_ref| < ``settle_band``                   hold_s
 ramping      back towards s_d at ``ramp_rate_1_s``                                       at s_d
+seeking      (``hand_back: peak_seeking``, after holding) the peak seeker's reference,   near s_d
+             started at the recovery reference; ramping once its s* is within
+             ``settle_band`` of |s_d|
 ===========  ==========================================================================  =========
+
+Glide (``glide_rate_1_s`` lambda > 0; 0: off): while recovering, once the slip has turned (its
+rate has the other sign than s_d) the reference starts at the slip and decays to the recovery
+reference, d r/dt = -lambda (r - r_rec), handed on with that rate. The law then sees a small
+error it can track instead of the whole excess: with a step to r_rec its desired torque stays
+clipped until the slip is nearly back, the lagging torque is still at the cut (-26 kN m seen)
+when the wheel re-adheres, and the slip overshoots into the other sign (-0.4 after a drop to
+mu_max 0.12). Hand-back ``peak_seeking``: on a rail whose peak has moved below s_d the ramp back
+to s_d would put the wheel past the new peak; the seeker
+(:class:`~railslip_control.estimation.adhesion_observer.PeakSeeker`, the ``peak_seeking.*``
+settings) climbs from the recovery reference to the estimated peak instead. Both are beyond the
+paper; both are off unless configured (``config/ep07_theorem3_cfb.yaml`` turns them on).
 
 Trip (macro-slip), in traction and braking alike (signs by sign(s_d)): the slip is beyond the
 reference by more than ``slip_margin`` and still growing faster than ``slip_rate_threshold_1_s``,
@@ -24,8 +39,9 @@ or beyond it by more than ``slip_excess`` whatever its rate; either condition mu
 single samples, not for milliseconds on end). A trip from any state restarts recovery. The
 reference rate handed on is the ramp's, so laws that use ds_d/dt ((16), (46)) see it.
 
-The supervisor knows nothing of the law: ``step(s, s_rate, s_d, s_d_rate, dt_s)`` returns the
-(reference, rate) to hand on; ``state``, ``reason`` and ``trips`` describe it.
+The supervisor knows nothing of the law: ``step(s, s_rate, s_d, s_d_rate, dt_s, omega, T_N)``
+returns the (reference, rate) to hand on (omega and T_N feed the seekers); ``state``, ``reason``
+and ``trips`` describe it.
 """
 
 from __future__ import annotations
@@ -39,8 +55,12 @@ NORMAL = "normal"
 RECOVERING = "recovering"
 HOLDING = "holding"
 RAMPING = "ramping"
+SEEKING = "seeking"
 OFF = "off"
-STATE_CODES = {OFF: 0.0, NORMAL: 1.0, RECOVERING: 2.0, HOLDING: 3.0, RAMPING: 4.0}
+STATE_CODES = {OFF: 0.0, NORMAL: 1.0, RECOVERING: 2.0, HOLDING: 3.0, RAMPING: 4.0, SEEKING: 5.0}
+HAND_BACK_RAMP = "ramp"
+HAND_BACK_PEAK_SEEKING = "peak_seeking"
+HAND_BACKS = (HAND_BACK_RAMP, HAND_BACK_PEAK_SEEKING)
 
 
 @dataclass(frozen=True)
@@ -56,11 +76,16 @@ class SupervisorSettings:
     settle_band: float = 0.02
     hold_s: float = 0.3
     ramp_rate_1_s: float = 0.3
+    glide_rate_1_s: float = 0.0
+    hand_back: str = HAND_BACK_RAMP
 
     def __post_init__(self) -> None:
+        if self.hand_back not in HAND_BACKS:
+            raise ValueError(f"SupervisorSettings.hand_back must be one of {', '.join(HAND_BACKS)}; "
+                             f"got {self.hand_back!r}")
         check_positive(self, ("slip_margin", "slip_rate_threshold_1_s", "slip_excess", "recovery_fraction",
                               "settle_band", "ramp_rate_1_s"))
-        check_positive(self, ("persistence_s", "hold_s"), allow_zero=True)
+        check_positive(self, ("persistence_s", "hold_s", "glide_rate_1_s"), allow_zero=True)
         if self.recovery_fraction > 1.0:
             raise ValueError("SupervisorSettings.recovery_fraction must be <= 1")
 
@@ -69,21 +94,27 @@ class ReadhesionSupervisor:
     """``peak_seeker`` (a :class:`~railslip_control.estimation.adhesion_observer.PeakSeeker`, or
     None for ``s_d_mode: fixed``) moves s_d to the estimated peak before the supervisor acts."""
 
-    def __init__(self, settings: SupervisorSettings, peak_seeker=None) -> None:
+    def __init__(self, settings: SupervisorSettings, peak_seeker=None, hand_back_seeker=None) -> None:
+        if settings.enabled and settings.hand_back == HAND_BACK_PEAK_SEEKING and hand_back_seeker is None:
+            raise ValueError("ReadhesionSupervisor: hand_back peak_seeking needs a hand_back_seeker")
         self.settings = settings
         self.peak_seeker = peak_seeker
+        self.hand_back_seeker = hand_back_seeker
         self.trips = 0
         self.reset()
 
     def reset(self) -> None:
         """Back to normal (on a guard, a disable, a stale input): the next trip starts afresh."""
-        if getattr(self, "peak_seeker", None) is not None:
-            self.peak_seeker.reset()
+        for seeker in (getattr(self, "peak_seeker", None), getattr(self, "hand_back_seeker", None)):
+            if seeker is not None:
+                seeker.reset()
         self.state = NORMAL if self.settings.enabled else OFF
         self.reason = ""
         self.reference = math.nan
         self._suspect_s = 0.0
         self._left_s = 0.0
+        self._target = math.nan
+        self._gliding = False
 
     @property
     def state_code(self) -> float:
@@ -116,22 +147,49 @@ class ReadhesionSupervisor:
         reference = s_d if self.state == NORMAL or not math.isfinite(self.reference) else self.reference
         why = self._tripped(sign * (s - reference), sign * s_rate_1_s, dt_s)
         if why:
-            if self.state in (NORMAL, RAMPING, HOLDING):
+            if self.state in (NORMAL, RAMPING, HOLDING, SEEKING):
                 self.trips += 1
             self.state, self.reason = RECOVERING, why
-            self.reference = sign * st.recovery_fraction * abs(s_d)
+            self.reference = self._target = sign * st.recovery_fraction * abs(s_d)
             self._suspect_s = 0.0
+            self._gliding = False
         if self.state == NORMAL:
             return s_d, s_d_rate_1_s
         if self.state == RECOVERING:
-            if abs(s - self.reference) < st.settle_band:
-                self.state, self._left_s = HOLDING, st.hold_s
-            return self.reference, 0.0
+            rate = 0.0
+            if st.glide_rate_1_s > 0.0:  # glide down from the slip's peak (module docstring)
+                if not self._gliding and sign * s_rate_1_s < 0.0 and sign * (s - self._target) > st.settle_band:
+                    self._gliding, self.reference = True, s
+                if self._gliding:
+                    rate = -st.glide_rate_1_s * (self.reference - self._target)
+                    self.reference += rate * dt_s
+            if abs(s - self._target) < st.settle_band:
+                self.state, self._left_s, self.reference = HOLDING, st.hold_s, self._target
+                return self.reference, 0.0
+            return self.reference, rate
         if self.state == HOLDING:
             self._left_s -= dt_s
             if self._left_s <= 0.0:
                 self.state = RAMPING
+                if st.hand_back == HAND_BACK_PEAK_SEEKING:
+                    self.state = SEEKING
+                    self.hand_back_seeker.start(self.reference)
             return self.reference, 0.0
+        if self.state == SEEKING:  # the seeker climbs to the peak; near s_d the ramp takes over
+            seeker = self.hand_back_seeker
+            ref, rate = seeker.step(omega_rad_s, torque_nm, s_d, s_d_rate_1_s, dt_s)
+            if not (math.isfinite(omega_rad_s) and math.isfinite(torque_nm)):
+                self.state = RAMPING  # a caller without omega and T_N: the ramp hand-back
+                seeker.reset()
+            elif not (math.isfinite(ref) and math.isfinite(seeker.s_star)):  # its observer restarted
+                seeker.start(self.reference)
+                return self.reference, 0.0
+            else:
+                self.reference = ref
+                if seeker.s_star < abs(s_d) - st.settle_band:
+                    return ref, rate
+                self.state = RAMPING  # from where the seeker is
+                seeker.reset()
         # ramping back to s_d
         step = st.ramp_rate_1_s * dt_s
         gap = s_d - self.reference

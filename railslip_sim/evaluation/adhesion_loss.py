@@ -177,15 +177,20 @@ class _ExactModelOracle:
         T_z   = (T_N + tau (dT_N*/dt - k_T (T_N - T_N*))) / gamma   clipped to +-T_max (lag (5))
 
     with dT_N*/dt the backward difference over the period (a rail change is a step of T_N*, so the
-    first period on a worse rail commands the full cut, as the bang-bang bound does). Gains k_s,
-    k_T [1/s] are the best of a small grid on the four tau = 0.3 s drops (docs/adhesion_loss.md).
-    Outside 0.5 m/s < |v| it commands 0. It offers what :func:`run_closed_loop` reads of a law."""
+    first period on a worse rail commands the full cut, as the bang-bang bound does). Gains scale
+    with the drive's lag, k_s = 12/tau, k_T = 6/tau [1/s] (40 and 20 for tau = 0.3 s: the best of a
+    small grid on the four tau = 0.3 s drops; on the tau = 0.05 s drops 240 and 120 are as good as
+    any of that grid, docs/adhesion_loss.md). Outside 0.5 m/s < |v| it commands 0. It offers what
+    :func:`run_closed_loop` reads of a law."""
 
     uses_acceleration = False
 
-    def __init__(self, plant, model, torque_max_nm: float, k_s: float = 40.0, k_t: float = 20.0) -> None:
+    def __init__(self, plant, model, torque_max_nm: float, k_s: float | None = None,
+                 k_t: float | None = None) -> None:
         self.plant, self.model, self.torque_max_nm = plant, model, torque_max_nm
-        self.k_s, self.k_t = k_s, k_t
+        tau = max(plant.params.torque_lag_s, 0.01)
+        self.k_s = 12.0 / tau if k_s is None else k_s
+        self.k_t = 6.0 / tau if k_t is None else k_t
         self.t_nd = math.nan
         self.status = "tracking"
         self._t_nd_prev = math.nan

@@ -17,8 +17,8 @@ from railslip_sim.scenarios.runner import run_closed_loop
 LOSS = CONFIG / "adhesion_loss"
 
 
-def _run(law: str, scenario, **run):
-    values = load_params_file(CONFIG / f"ep07_{law}.yaml")
+def _run(law: str, scenario, overrides=None, **run):
+    values = {**load_params_file(CONFIG / f"ep07_{law}.yaml"), **(overrides or {})}
     cfg = load_scenario(scenario)
     cfg = dataclasses.replace(cfg, scenario=dataclasses.replace(cfg.scenario, **run))
     supervisor = make_supervisor(values)
@@ -29,16 +29,20 @@ def _run(law: str, scenario, **run):
 
 def test_after_a_drop_the_saturation_aware_law_with_the_supervisor_leaves_the_relay_cycle():
     """mu_max 0.34 -> 0.12 with s_max 0.096 -> 0.06 at 2.5 s: the paper's Theorem 3 saturates
-    through the whole second and does not settle in it; theorem3_cfb + supervisor does."""
+    through the whole second and does not settle in it; theorem3_cfb + supervisor (glide and
+    peak-seeking hand-back) settles on its reference within 0.4 s, saturates <= 40 % of the second
+    and uses >= 70 % of the adhesion in it (before the glide and the hand-back: 41.7 % and 53.9 %),
+    and over the run within 0.5 points of the exact-model oracle (94.8 % vs 95.1 %)."""
     paper, _ = _run("theorem3", LOSS / "drop_012_moved.yaml")
     aware, supervisor = _run("theorem3_cfb", LOSS / "drop_012_moved.yaml")
     p = drop_figures(paper, 2.5, 80_000.0)
     a = drop_figures(aware, 2.5, 80_000.0)
-    assert p.saturated_drop_second > 0.9 and a.saturated_drop_second < 0.5
-    assert a.utilisation_drop_second > 1.3 * p.utilisation_drop_second
-    assert settling_time(aware, 2.5, reference="reference_slip") < 0.6
+    assert p.saturated_drop_second > 0.9 and a.saturated_drop_second <= 0.4
+    assert a.utilisation_drop_second >= 0.7 > p.utilisation_drop_second
+    assert settling_time(aware, 2.5, reference="reference_slip") < 0.4
     assert settling_time(paper, 2.5) > 0.9
-    assert supervisor.trips >= 1 and a.utilisation_run > p.utilisation_run
+    assert supervisor.trips >= 1 and a.utilisation_run >= 0.945 > p.utilisation_run
+    assert np.min(aware["slip"][aware["t_s"] > 2.5]) > -0.05  # no overshoot into braking slip
 
 
 def test_the_saturation_aware_law_keeps_the_sec3_run():
@@ -84,13 +88,17 @@ def test_the_bang_bang_bound_is_below_every_law_and_the_fast_drive_configs_are_d
 
 
 def test_peak_seeking_finds_the_moved_peak_within_two_seconds():
-    """The rail drops to mu_max 0.20 with s_max 0.06 at 1.5 s and stays: fixed s_d = 0.1 is past the
-    new peak (88 % of the maximum); peak seeking uses >= 99.5 % of it from 2 s after the drop on (target 98 %)."""
+    """The rail drops to mu_max 0.20 with s_max 0.06 at 1.5 s and stays: back at fixed s_d = 0.1 (the
+    supervisor's ramp hand-back) the wheel is past the new peak (88 % of the maximum); with the
+    peak-seeking hand-back of the shipped config, and with s_d_mode peak_seeking, >= 99.5 % of it
+    from 2 s after the drop on (target 98 %)."""
     from railslip_sim.evaluation.adhesion_loss import run_row, window_utilisation
 
-    fixed, _ = run_row("theorem3_cfb", LOSS / "peak_moves.yaml", CONFIG)
+    fixed, _ = _run("theorem3_cfb", LOSS / "peak_moves.yaml", {"supervisor.hand_back": "ramp"})
+    hand_back, _ = run_row("theorem3_cfb", LOSS / "peak_moves.yaml", CONFIG)
     seeking, _ = run_row("theorem3_cfb+peak_seeking", LOSS / "peak_moves.yaml", CONFIG)
     assert window_utilisation(fixed, 3.5) < 0.9
+    assert window_utilisation(hand_back, 3.5) >= 0.995
     assert window_utilisation(seeking, 3.5) >= 0.995
     assert window_utilisation(seeking, 0.5, 1.5) >= 0.998  # on the dry rail before the drop
 
@@ -122,5 +130,5 @@ def test_the_exact_model_oracle_row_is_the_reference_for_the_drop():
     assert np.allclose(oracle["reference_slip"][(oracle["t_s"] > 2.6) & (oracle["t_s"] < 3.4)], 0.06)
     assert settling_time(oracle, 2.5, reference="reference_slip") < 0.4
     assert saturated_fraction(oracle, 80_000.0, 2.5, 3.5) < 0.25
-    assert window_utilisation(oracle, 2.5, 3.5) > 0.7 > window_utilisation(law, 2.5, 3.5)
+    assert window_utilisation(oracle, 2.5, 3.5) > window_utilisation(law, 2.5, 3.5) + 0.015
     assert np.all(np.isfinite(oracle["torque_command_nm"][after]))
