@@ -12,6 +12,9 @@ shares steps 1 and 4 and supplies its own tracking (and adaptation):
    so nothing is divided by ~0, and the command stays finite.
 2. Outer loop (:mod:`outer_loops`): error e, regressor xi_f, desired torque T_Nd, alpha.
 3. Torque loop (:mod:`torque_loops`): command T_z and torque error e_T (or e_FT).
+3a. Optionally low-pass the unclipped command (``Gains.command_lowpass_hz``; beyond the paper,
+   issue 13): a first-order filter, exact ZOH, started at the command in force on entering the
+   band (bumpless); its state is kept within +-10 torque_max_nm (finite, little wind-up).
 4. Clip |T_z| <= torque_max_nm. While clipped the adaptation is frozen (no wind-up of
    theta_f, a).
 5. Adaptive laws, integrated by forward Euler over dt_s:
@@ -33,6 +36,7 @@ from railslip_control.models.nominal_models import NominalModel, slip
 
 LOCK_LOOKAHEAD_S = 0.05  # braking safety: how far ahead the wheel speed is predicted [s]
 LOCK_RATE_FILTER_S = 0.005  # time constant of the filtered wheel-speed rate it uses [s]
+COMMAND_LOWPASS_BOUND = 10.0  # the command low-pass's state is kept within this x torque_max_nm
 
 TRACKING = "tracking"
 SATURATED = "saturated"
@@ -87,6 +91,7 @@ class SlipLaw:
         self._omega_prev = self._omega_rate = math.nan
         self._dt_s = 0.0
         self._torque_nm = 0.0
+        self._command_lp = math.nan  # state of the optional command low-pass (AdaptiveSlipController)
 
     def retune(self, model: NominalModel, settings, limits: Limits) -> None:
         """New settings from the next step on. The default (baselines): start the law afresh
@@ -117,6 +122,7 @@ class SlipLaw:
             raw = math.nan
         if not math.isfinite(raw):  # never act on it
             return self._restart(s_d, dt_s)
+        raw = self._shape(raw, dt_s)
         t_z, saturated = self._clip(raw)
         t_z = self._taper(t_z, v_m_s, s_d)
         try:
@@ -196,6 +202,10 @@ class SlipLaw:
         ``self._in_band`` is False on the first sample after a guard (filters restart)."""
         raise NotImplementedError
 
+    def _shape(self, raw_nm: float, dt_s: float) -> float:
+        """Between the tracking and the clip: shape the unclipped command (default: as it is)."""
+        return raw_nm
+
     def _adapt(self, raw_nm: float, t_z_nm: float, saturated: bool, dt_s: float) -> None:
         """After the clip: update the law's state (default: nothing to adapt)."""
 
@@ -230,6 +240,7 @@ class SlipLaw:
         self.command_nm += delta
         self.status = status
         self._in_band = False
+        self._command_lp = math.nan
         return self.command_nm
 
     def hold(self, status: str, dt_s: float) -> float:
@@ -304,6 +315,8 @@ class AdaptiveSlipController(SlipLaw):
     def reset(self) -> None:
         super().reset()
         self.theta = [1.0, 1.0, 1.0]  # theta_f = [c_mu, c_f1, c_f2], Sec. 2.2: start at 1
+        self.theta_h = [0.0, 0.0]  # harmonic of c_mu at Gains.harmonic_hz (beyond the paper): start at 0
+        self._harmonic_phase = 0.0  # 2 pi f_h t [rad], advanced every step (in band or not)
         self.a = [1.0, 1.0]  # a = [a_1, a_2] of (28): 1 when tau_0, gamma_0 are exact
         self.xi_f = (math.nan, math.nan, math.nan)
         self.velocity_filtered = math.nan
@@ -316,11 +329,32 @@ class AdaptiveSlipController(SlipLaw):
 
     def state_finite(self) -> bool:
         th, a, isfinite = self.theta, self.a, math.isfinite  # a plain chain: a generator costs ~0.4 us a step
-        return isfinite(th[0]) and isfinite(th[1]) and isfinite(th[2]) and isfinite(a[0]) and isfinite(a[1])
+        return (isfinite(th[0]) and isfinite(th[1]) and isfinite(th[2]) and isfinite(a[0]) and isfinite(a[1])
+                and isfinite(self.theta_h[0]) and isfinite(self.theta_h[1]))
 
     def adaptive_state(self) -> tuple[float, float, float, float, float, float]:
         th, a = self.theta, self.a
         return (self.loop.filter_state, th[0], th[1], th[2], a[0], a[1])
+
+    def _shape(self, raw_nm: float, dt_s: float) -> float:
+        """Step 3a: the optional command low-pass (Gains.command_lowpass_hz; 0 = off, the paper).
+
+        Beyond the paper (issue 13). The torque loops (20), (30), (37) invert the drive lag (5)
+        with gains ~tau_0 (beta + K_FT) ~ 400 at high frequency, so measurement noise in the slip
+        reaches T_z amplified by ~(J v/R) K tau_0 (beta + K_FT) while the lag (tau = 0.3 s) passes
+        almost nothing of it above a few tens of rad/s to the wheel: this filter bounds what the
+        command carries at frequencies the drive cannot follow."""
+        hz = self.gains.command_lowpass_hz
+        if hz <= 0.0:
+            return raw_nm
+        y = self._command_lp
+        if not math.isfinite(y):
+            y = self.command_nm if math.isfinite(self.command_nm) else raw_nm
+        y += (1.0 - math.exp(-2.0 * math.pi * hz * dt_s)) * (raw_nm - y)
+        bound = COMMAND_LOWPASS_BOUND * self.limits.torque_max_nm
+        y = min(max(y, -bound), bound)
+        self._command_lp = y
+        return y
 
     def _filtered_velocity(self, v_m_s: float, dt_s: float) -> float:
         """Step 0: the optional low-pass on the measured velocity (Gains.velocity_filter_hz)."""
@@ -340,8 +374,40 @@ class AdaptiveSlipController(SlipLaw):
         if self.settings.velocity_filter_hz > 0.0:
             v_m_s = self._filtered_velocity(v_m_s, dt_s)
         s = slip(omega_rad_s, v_m_s, self.model.wheel_radius_m)
-        return v_m_s, s, self.tracking.outer(
+        e, xi, t_nd, alpha = self.tracking.outer(
             self.theta, self.settings.k, s, omega_rad_s, v_m_s, accel_m_s2, s_d, s_d_rate_1_s)
+        if self.settings.harmonic_hz > 0.0:  # c_mu's harmonic: T_Nd of (16)/(49) with c_mu + h(t)
+            ph = self._harmonic_phase
+            h = self.theta_h[0] * math.cos(ph) + self.theta_h[1] * math.sin(ph)
+            t_nd -= h * xi[0] / self.tracking.input_gain(v_m_s)
+        return v_m_s, s, (e, xi, t_nd, alpha)
+
+    def step(self, omega_rad_s: float, v_m_s: float, torque_nm: float, s_d: float, dt_s: float,
+             accel_m_s2: float = 0.0, s_d_rate_1_s: float = 0.0) -> float:
+        """The template step (:class:`SlipLaw`), then the harmonic's phase advanced by dt."""
+        t_z = super().step(omega_rad_s, v_m_s, torque_nm, s_d, dt_s, accel_m_s2, s_d_rate_1_s)
+        hz = self.gains.harmonic_hz
+        if hz > 0.0 and math.isfinite(dt_s) and dt_s > 0.0:
+            self._harmonic_phase = math.fmod(self._harmonic_phase + 2.0 * math.pi * hz * dt_s, 2.0 * math.pi)
+        return t_z
+
+    def _adapt_harmonic(self, e: float, xi0: float, leak: float, rate: float) -> None:
+        """The harmonic of c_mu (Gains.harmonic_hz; beyond the paper, issue 13), adapted like c_mu
+        in (23)/(39) with the regressor xi_f,1 [cos, sin](2 pi f_h t + phi_h)::
+
+            d theta_h/dt = Gamma_h (e xi_f,1 [cos, sin](2 pi f_h t + phi_h) - sigma ||e|| theta_h)
+
+        ``rate`` is dt times the speed scaling of Gamma. The lead phi_h is the phase by which the
+        closed loop's error lags an injection at f_h (adaptive feedforward cancellation: the
+        gradient converges when |phi_h - that phase| < 90 deg)."""
+        g = self.gains
+        if g.harmonic_hz <= 0.0:
+            return
+        ph = self._harmonic_phase + g.harmonic_phase_lead_rad
+        gain = rate * g.gamma_harmonic
+        th = self.theta_h
+        th[0] += gain * (e * xi0 * math.cos(ph) - leak * th[0])
+        th[1] += gain * (e * xi0 * math.sin(ph) - leak * th[1])
 
     def _track(self, omega_rad_s, v_m_s, torque_nm, s_d, dt_s, accel_m_s2, s_d_rate_1_s) -> float:
         """Steps 0, 2 and 3 of the module docstring: (filtered) v, outer loop, torque loop."""
@@ -368,6 +434,8 @@ class AdaptiveSlipController(SlipLaw):
             g_mu, g_f1, g_f2 = g.gamma
             self.theta = [c_mu + rate * g_mu * (e * xi[0] - leak * c_mu), c_f1 + rate * g_f1 * (e * xi[1] - leak * c_f1),
                           c_f2 + rate * g_f2 * (e * xi[2] - leak * c_f2)]
+            if g.harmonic_hz > 0.0:
+                self._adapt_harmonic(e, xi[0], leak, rate)
             if xi_a is not None:  # a += dt (e_T Upsilon xi_T - sigma ||e|| Upsilon a)
                 a_1, a_2 = self.a
                 u_1, u_2 = g.upsilon

@@ -89,6 +89,7 @@ class CompensatedCommandFilterController(AdaptiveSlipController):
         rate = dt_s * self.tracking.adaptation_scale(v_m_s, g.adaptation_reference_speed_m_s)
         for i in range(3):
             th[i] += rate * gm[i] * (e_bar * xi[i] - leak * th[i])
+        self._adapt_harmonic(e_bar, xi[0], leak, rate)
         a, up = self.a, g.upsilon
         for i in range(2):
             a[i] += dt_s * up[i] * (e_ft_bar * xi_ft[i] - leak * a[i])

@@ -59,6 +59,21 @@ class Gains:
         rho [-] of the saturation-aware laws (``theorem3_cfb``, ``theorem6_cfb``; beyond the
         paper): the bounded command filter moves no faster than rho times the rate at which the
         lag (5) lets T_N move under the largest command. No effect on the paper's laws.
+    command_lowpass_hz : float
+        Cut-off [Hz] of a first-order low-pass on the unclipped command T_z (beyond the paper,
+        issue 13; 0, the default, is the law as written): bounds the command's high-frequency
+        content, where the torque loop's inversion of the lag amplifies measurement noise and the
+        drive cannot follow. See AdaptiveSlipController._shape.
+    harmonic_hz : float
+        f_h [Hz] (beyond the paper, issue 13; 0, the default, is the law as written): c_mu gets a
+        harmonic c_mu + theta_h,c cos(2 pi f_h t) + theta_h,s sin(2 pi f_h t), adapted like c_mu, so
+        that a normal-force oscillation of known frequency (the bogie's bounce, N(t) of Sec. 3) is
+        cancelled by feedforward instead of by loop gain (which also amplifies sensor noise).
+    gamma_harmonic : float
+        Gamma_h, the adaptation gain of the two harmonic coefficients (units of Gamma's c_mu entry).
+    harmonic_phase_lead_rad : float
+        phi_h [rad]: lead of the harmonic regressor, the phase by which the closed loop's slip
+        error lags a torque injection at f_h (|error| < 90 deg keeps the adaptation convergent).
     tau0_s : float
         tau_0 [s], nominal torque-generation time constant of (5)/(27).
     gamma0 : float
@@ -77,6 +92,10 @@ class Gains:
     adaptation_reference_speed_m_s: float = 0.0
     velocity_filter_hz: float = 0.0
     filter_rate_margin: float = 0.7
+    command_lowpass_hz: float = 0.0
+    harmonic_hz: float = 0.0
+    gamma_harmonic: float = 1.0
+    harmonic_phase_lead_rad: float = 1.4
     tau0_s: float = 0.2
     gamma0: float = 1.0
 
@@ -90,7 +109,9 @@ class Gains:
             ("k", "k_t", "k_ft", "gamma", "upsilon", "beta", "derivative_filter_rad_s",
              "torque_error_scale_nm", "tau0_s", "gamma0", "filter_rate_margin"),
         )
-        check_positive(self, ("sigma", "adaptation_reference_speed_m_s", "velocity_filter_hz"), allow_zero=True)
+        check_positive(self, ("sigma", "adaptation_reference_speed_m_s", "velocity_filter_hz", "command_lowpass_hz",
+                              "harmonic_hz", "gamma_harmonic"),
+                       allow_zero=True)
 
     @property
     def p1(self) -> float:

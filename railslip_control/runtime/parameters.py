@@ -91,6 +91,16 @@ CONTROLLER_PARAMETERS: tuple[ParamSpec, ...] = (
     _p("gains.filter_rate_margin", _G.filter_rate_margin, "-",
        "rho: the saturation-aware laws' command filter moves at most rho x the rate the lag allows T_N",
        lo=0.0, lo_open=True, hi=1.0),
+    _p("gains.command_lowpass_hz", _G.command_lowpass_hz, "Hz",
+       "low-pass on the unclipped command, bounding what the drive cannot follow (0: off, the paper)",
+       lo=0.0, hi=1e4),
+    _p("gains.harmonic_hz", _G.harmonic_hz, "Hz",
+       "f_h: c_mu gets an adapted harmonic at this frequency (the normal-force oscillation; 0: off, the paper)",
+       lo=0.0, hi=500.0),
+    _p("gains.gamma_harmonic", _G.gamma_harmonic, "-", "Gamma_h: adaptation gain of the harmonic of c_mu",
+       lo=0.0, hi=1e6),
+    _p("gains.harmonic_phase_lead_rad", _G.harmonic_phase_lead_rad, "rad",
+       "phi_h: lead of the harmonic's regressor (the loop's phase lag at f_h)", lo=-4.0, hi=4.0),
     _p("gains.tau0_s", _G.tau0_s, "s", "nominal torque lag tau_0 of (27) (the known tau in Thm 1, 4)",
        lo=0.0, lo_open=True, hi=10.0),
     _p("gains.gamma0", _G.gamma0, "-", "nominal torque gain gamma_0 of (27)", lo=0.0, lo_open=True, hi=10.0),
@@ -336,7 +346,7 @@ def build_settings(values: dict[str, Any]) -> tuple[NominalModel, Gains, Limits]
     gains = Gains(**{name: v[f"gains.{name}"] for name in (
         "k", "k_t", "k_ft", "gamma", "upsilon", "sigma", "beta", "derivative_filter_rad_s",
         "torque_error_scale_nm", "adaptation_reference_speed_m_s", "velocity_filter_hz", "filter_rate_margin",
-        "tau0_s", "gamma0")})
+        "command_lowpass_hz", "harmonic_hz", "gamma_harmonic", "harmonic_phase_lead_rad", "tau0_s", "gamma0")})
     limits = Limits(**{name: float(v[f"limits.{name}"]) for name in (
         "torque_max_nm", "v_min_m_s", "v_max_m_s", "guard_torque_nm", "torque_ramp_nm_s", "handover_speed_m_s",
         "holding_torque_nm", "lock_slip")})

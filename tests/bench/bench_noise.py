@@ -1,13 +1,14 @@
 # SPDX-License-Identifier: Apache-2.0
 """Benchmark (issue 13): the shipped EP07 configs under sensor noise, beside the baseline, as ratios.
 
-    .venv/bin/python tests/bench/bench_noise.py [--laws theorem3 theorem6] [--jobs 2]
+    .venv/bin/python tests/bench/bench_noise.py [--laws theorem3 theorem6] [--jobs 2] [--dir noise]
 
 Baseline = the configuration before the estimation stage and the noise-aware tuning (the law's
 file with the first release's gains, K = 400, K_FT = K_T = 1000, beta = 1000 and its Gamma, and
 ``estimator.type: none``). Shipped = ``config/ep07_<law>.yaml`` as it is. Both run on every scenario
 of railslip_sim.tools.tune.TARGETS (the Sec. 3 run clean and under the noise models); figures are
-the true slip after 0.5 s. Deterministic (seeded scenarios): the ratios do not depend on the load.
+the true slip after 0.5 s. ``--dir noise`` takes ``config/noise/ep07_<law>.yaml`` as "shipped"
+(the noise-tuned files: lower loop gains and c_mu's harmonic, issue 13). Deterministic (seeded scenarios): the ratios do not depend on the load.
 """
 
 from __future__ import annotations
@@ -31,16 +32,18 @@ BASELINE = {
 
 
 def _one(args):
-    law, which, scenario = args
-    return law, which, scenario, evaluate(law, BASELINE[law] if which == "baseline" else {}, scenario)
+    law, which, scenario, folder = args
+    base = str(REPO / "config" / folder / f"ep07_{law}.yaml") if folder and which == "shipped" else None
+    return law, which, scenario, evaluate(law, BASELINE[law] if which == "baseline" else {}, scenario, base)
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--laws", nargs="*", default=list(BASELINE))
     parser.add_argument("--jobs", type=int, default=2)
+    parser.add_argument("--dir", default="", help="config subfolder of the 'shipped' files (e.g. noise)")
     args = parser.parse_args()
-    jobs = [(law, which, t.scenario) for law in args.laws for t in TARGETS for which in ("baseline", "shipped")]
+    jobs = [(law, which, t.scenario, args.dir) for law in args.laws for t in TARGETS for which in ("baseline", "shipped")]
     with ProcessPoolExecutor(args.jobs) as pool:
         res = {(law, which, scen): r for law, which, scen, r in pool.map(_one, jobs)}
     for law in args.laws:

@@ -7,7 +7,18 @@ import numpy as np
 import pytest
 from cases import run_case
 
+from railslip_control.paths import config_dir
+from railslip_control.runtime.parameters import load_params_file
+
 RAW = {"estimator.type": "none"}
+NOISE_GAINS = ("gains.k", "gains.beta", "gains.k_ft", "gains.gamma", "gains.harmonic_hz", "gains.gamma_harmonic",
+               "gains.harmonic_phase_lead_rad")
+
+
+def noise_tuned(law):
+    """The gains of config/noise/ep07_<law>.yaml (lower loop gains, c_mu's 2 Hz harmonic)."""
+    values = load_params_file(config_dir() / "noise" / f"ep07_{law}.yaml")
+    return {name: values[name] for name in NOISE_GAINS}
 
 
 def saturated_fraction(traces, limit_nm=80_000.0):
@@ -25,7 +36,7 @@ def test_one_percent_velocity_noise_filtered_where_the_raw_readings_saturate_the
     traces, m, _ = run_case("theorem3", "suite/noise/white_v_1.yaml")
     raw_traces, raw, _ = run_case("theorem3", "suite/noise/white_v_1.yaml", controller=RAW)
     assert m.rms_slip_error <= 0.005 and m.adhesion_utilisation >= 0.99
-    assert saturated_fraction(traces) <= 0.1
+    assert saturated_fraction(traces) <= 0.04  # 2.5 % measured
     assert raw.rms_slip_error > 3 * m.rms_slip_error and saturated_fraction(raw_traces) > 0.5
 
 
@@ -41,3 +52,19 @@ def test_three_percent_velocity_noise_loses_the_slip_only_without_the_estimator(
 def test_outliers_are_rejected():
     _, m, _ = run_case("theorem3", "suite/noise/outliers.yaml")
     assert m.rms_slip_error <= 0.005 and m.adhesion_utilisation >= 0.99
+
+
+
+def test_two_tenths_percent_noise_on_omega_and_v_with_the_harmonic_and_lower_gains():
+    """0.2 % white on omega and v (issue 13's hardest row; targets RMS <= 0.002, at the limit
+    <= 2 %): config/noise/ep07_theorem3.yaml measured 0.0017 and 20 % (docs/tuning.md), bounds
+    0.0025 and 30 %; the shipped config/ep07_theorem3.yaml (K = 400, beta = K_FT = 1000, no
+    harmonic) 0.0041 and 76 %. The clean run keeps RMS <= 0.0005."""
+    tuned = noise_tuned("theorem3")
+    traces, m, _ = run_case("theorem3", "suite/noise/white_both_0p2.yaml", controller=tuned)
+    prev_traces, prev, _ = run_case("theorem3", "suite/noise/white_both_0p2.yaml")
+    _, clean, _ = run_case("theorem3", controller=tuned)
+    assert m.rms_slip_error <= 0.0025 and m.adhesion_utilisation >= 0.999
+    assert saturated_fraction(traces) <= 0.3
+    assert prev.rms_slip_error > 0.0035 and saturated_fraction(prev_traces) > 0.6
+    assert clean.rms_slip_error <= 0.0005 and clean.adhesion_utilisation >= 0.999

@@ -16,7 +16,7 @@ from cases import SLIP_LAWS, VELOCITY_LAWS, run_case
 from railslip_control.models.adhesion import AdhesionCurve59
 from railslip_control.models.nominal_models import NominalModel
 
-FROZEN = {"gains.gamma": (1e-9, 1e-9, 1e-9)}
+FROZEN = {"gains.gamma": (1e-9, 1e-9, 1e-9), "gains.gamma_harmonic": 0.0}  # all adaptation of theta_f frozen
 SHORT = {"duration_s": 2.0}
 # The plant's own curves: the controller's model is then exact up to N(t) and the torque lag.
 EXACT_MODEL = NominalModel(adhesion=AdhesionCurve59(0.34, 0.096, 2.0), friction_coeff_nm_s_rad=24.0,
