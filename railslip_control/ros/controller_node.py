@@ -64,11 +64,16 @@ class ControllerNode(LifecycleNode):
         super().__init__("railslip_controller", parameter_overrides=NO_TYPE_DESCRIPTION_SERVICE)
         # the table's declarations; a base_params_file's values are the defaults (docs/parameters.md)
         self.values = declare_table(self, P.CONTROLLER_PARAMETERS, config_dir())
-        self.axle = self.values["axle_joint"]
-        self.core: ControllerCore | None = None
+        # the joints this node serves (one ControllerCore each); one: the single-axle node as it was
+        self.joints: tuple[str, ...] = tuple(self.values["joints"]) or (self.values["axle_joint"],)
+        self.axle = self.joints[0]
+        self.single = len(self.joints) == 1
+        self.core: ControllerCore | None = None  # the first joint's core
+        self.cores: tuple[ControllerCore, ...] = ()
         self.lifecycle = "unconfigured"
         self.config_error = ""
         self._subscriptions_in: list = []
+        self._resolved: dict[str, str] = {}
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         try:
             applied = apply_scheduling(int(self.values["realtime.sched_fifo_priority"]), int(self.values["realtime.cpu"]))
@@ -85,6 +90,10 @@ class ControllerNode(LifecycleNode):
         self._state_msg = C.named_vector_msg(0, C.CONTROLLER_STATE_FIELDS, (0.0,) * len(C.CONTROLLER_STATE_FIELDS))
         self._state_every = int(self.values["state_publish_every"])
         self._last_status = None
+        # several joints: controller_state is one named vector, <joint>/<field> (names.joint_fields)
+        self._state_names = list(C.joint_fields(C.CONTROLLER_STATE_FIELDS, self.joints))
+        self._states = [(float("nan"),) * len(C.CONTROLLER_STATE_FIELDS) for _ in self.joints]
+        self._last_statuses: list[str | None] = [None] * len(self.joints)
         self.create_service(SetBool, "~/enable", self.on_enable)
         self.add_on_set_parameters_callback(self.on_set_parameters)
         self.create_timer(TICK_S, self.on_tick, clock=self._steady)
@@ -103,43 +112,64 @@ class ControllerNode(LifecycleNode):
     # -- lifecycle --------------------------------------------------------------------------------
     def on_configure(self, state) -> TransitionCallbackReturn:
         try:
-            self.core = ControllerCore({**self.values, "start_enabled": False},
-                                       sim_time=bool(self.get_parameter("use_sim_time").value))
+            sim_time = bool(self.get_parameter("use_sim_time").value)
+            self.cores = tuple(ControllerCore({**self.values, "start_enabled": False}, sim_time=sim_time)
+                               for _ in self.joints)
         except ValueError as exc:
             self.config_error = str(exc)
             self.get_logger().error(f"configure failed: {exc}")
             return TransitionCallbackReturn.FAILURE
+        self.core = self.cores[0]
         self.config_error = ""
         qos = control_qos(self.values["sensor_qos_reliability"])
         axle = self.axle
+        inputs = []  # (type, topic, decode, per joint: decode(msg, joint))
         if self.values["input_topics"] == "drive_state":
             self._drive_decoder = C.DriveStateDecoder()
             self._subscriptions_in.append(self.create_subscription(
                 JointState, C.DRIVE_STATE, self.on_drive_state, qos,
                 event_callbacks=input_subscription(self.get_logger(), C.DRIVE_STATE)))
-        else:
-            for msg_type, topic, decode in (
-                    (JointState, C.WHEEL_SPEED, lambda m: C.wheel_speed_from_msg(m, axle)),
-                    (TwistStamped, C.VEHICLE_VELOCITY, C.vehicle_velocity_from_msg),
-                    (Vector3Stamped, C.MOTOR_CURRENT, C.motor_current_from_msg),
-                    (AccelStamped, C.VEHICLE_ACCELERATION, C.vehicle_acceleration_from_msg),
-                    (Vector3Stamped, C.DESIRED_SLIP, C.desired_slip_from_msg)):
-                self._subscriptions_in.append(
-                    self.create_subscription(msg_type, topic, self._input(topic, decode), qos,
-                                             event_callbacks=input_subscription(self.get_logger(), topic)))
+        elif self.single:
+            wheel = C.wheel_speed_effort_from_msg if self.core.torque_from_effort else C.wheel_speed_from_msg
+            inputs += [(JointState, C.WHEEL_SPEED, lambda m: wheel(m, axle), False),
+                       (TwistStamped, C.VEHICLE_VELOCITY, C.vehicle_velocity_from_msg, False)]
+            if not self.core.torque_from_effort:
+                inputs.append((Vector3Stamped, C.MOTOR_CURRENT, C.motor_current_from_msg, False))
+            inputs += [(AccelStamped, C.VEHICLE_ACCELERATION, C.vehicle_acceleration_from_msg, False),
+                       (Vector3Stamped, C.DESIRED_SLIP, C.desired_slip_from_msg, False)]
+        else:  # several joints: T_N from wheel_speed's effort (parameters.validate makes sure)
+            inputs += [(JointState, C.WHEEL_SPEED, C.wheel_speed_effort_from_msg, True),
+                       (TwistStamped, C.VEHICLE_VELOCITY, C.vehicle_velocity_from_msg, False),
+                       (AccelStamped, C.VEHICLE_ACCELERATION, C.vehicle_acceleration_from_msg, False),
+                       (Vector3Stamped, C.DESIRED_SLIP, C.desired_slip_from_msg, False)]
+        if self.core.demand_topic:
+            if self.single:
+                inputs.append((JointState, C.TRACTION_DEMAND, lambda m: C.traction_demand_from_msg(m, axle), False))
+            else:
+                inputs.append((JointState, C.TRACTION_DEMAND, C.traction_demand_from_msg, True))
+        self._resolved = {}  # topic -> its resolved name (namespace, remaps): whose publishers are counted
+        for msg_type, topic, decode, per_joint in inputs:
+            callback = self._input(topic, decode) if self.single else self._joints_input(topic, decode, per_joint)
+            sub = self.create_subscription(msg_type, topic, callback, qos,
+                                           event_callbacks=input_subscription(self.get_logger(), topic))
+            self._subscriptions_in.append(sub)
+            self._resolved[topic] = sub.topic_name
         self.lifecycle = "inactive"
-        self.get_logger().info(f"configured: law {self.core.law.name}, inputs "
-                               f"{', '.join((C.WHEEL_SPEED,) + self.core.required)}")
+        demand = f", {C.TRACTION_DEMAND}" if self.core.demand_topic else ""
+        self.get_logger().info(f"configured: law {self.core.law.name}, joints {', '.join(self.joints)}, inputs "
+                               f"{', '.join((C.WHEEL_SPEED,) + self.core.required)}{demand}")
         return TransitionCallbackReturn.SUCCESS
 
     def on_activate(self, state) -> TransitionCallbackReturn:
-        self.core.set_enabled(True)
+        for core in self.cores:
+            core.set_enabled(True)
         self.lifecycle = "active"
         self.get_logger().info("active: torque from the law, ramped in from the last command")
         return TransitionCallbackReturn.SUCCESS
 
     def on_deactivate(self, state) -> TransitionCallbackReturn:
-        self.core.set_enabled(False)
+        for core in self.cores:
+            core.set_enabled(False)
         self.lifecycle = "inactive"
         self.get_logger().info("inactive: torque command ramps to 0 N m")
         return TransitionCallbackReturn.SUCCESS
@@ -163,6 +193,7 @@ class ControllerNode(LifecycleNode):
             self.destroy_subscription(sub)
         self._subscriptions_in = []
         self.core = None
+        self.cores = ()
         self.lifecycle = label
 
     # -- inputs -----------------------------------------------------------------------------------
@@ -183,11 +214,53 @@ class ControllerNode(LifecycleNode):
                 self._publish(out)
         return callback
 
+    def _joints_input(self, topic, decode, per_joint: bool):
+        """The callback of an input for several joints: a per-joint input (wheel_speed,
+        traction_demand) is decoded for each joint by name (a joint missing from the message is a
+        contract error of that joint's core alone), a vehicle input once for every core; the steps
+        the cores complete go out as one torque_command (:meth:`_publish_joints`)."""
+        joints = self.joints
+
+        def callback(msg) -> None:
+            cores = self.cores
+            if not cores:
+                return
+            shared = None
+            if not per_joint:
+                try:
+                    shared = decode(msg)
+                except C.ContractError as exc:
+                    for core in cores:
+                        core.reject(topic, "contract")
+                    self.get_logger().warning(str(exc), throttle_duration_sec=1.0)
+                    return
+            now, wall = self.clock_ns(), self.wall_ns()
+            outs = []
+            for i, core in enumerate(cores):
+                if per_joint:
+                    try:
+                        sample = decode(msg, joints[i])
+                    except C.ContractError as exc:
+                        core.reject(topic, "contract")
+                        self.get_logger().warning(str(exc), throttle_duration_sec=1.0)
+                        continue
+                else:
+                    sample = shared
+                if topic == C.WHEEL_SPEED and core.steps == 0:
+                    self._announce_desired_slip()
+                outs += [(i, out) for out in core.offer(topic, sample, now_ns=now, wall_ns=wall)]
+            if outs:
+                self._publish_joints(outs)
+        return callback
+
     def _announce_desired_slip(self) -> None:
-        """Tell the monitor whether a desired_slip publisher exists, so that an optional desired
-        slip is waited for from the very first step (input_monitor: the optional-input rule)."""
-        if self.core is not None and self.values["input_topics"] == "separate":
-            self.core.monitor.announced = {C.DESIRED_SLIP} if self.count_publishers(C.DESIRED_SLIP) else set()
+        """Tell the monitor which optional inputs (desired_slip; traction_demand with
+        ``demand.source: topic``) have a publisher, so that they are waited for from the very first
+        step (input_monitor: the optional-input rule)."""
+        announced = {t for t in self.core.monitor.optional
+                     if t in self._resolved and self.count_publishers(self._resolved[t])} if self.cores else set()
+        for core in self.cores:
+            core.monitor.announced = announced
 
     def on_drive_state(self, msg: JointState) -> None:
         core = self.core
@@ -213,20 +286,50 @@ class ControllerNode(LifecycleNode):
             if now is not None:
                 core.note_published(out, now)
 
+    def _publish_joints(self, outs) -> None:
+        """Several joints: the outputs ``(joint index, StepOutput)`` of one callback, one
+        torque_command per stamp with the joints that answered it (in lockstep every core answers
+        the sample in the same callback: one message with every joint), and controller_state with
+        every joint's latest state."""
+        groups: dict[int, list] = {}
+        for i, out in outs:
+            groups.setdefault(out.stamp_ns, []).append((i, out))
+        now = self.clock_ns()
+        for stamp, group in groups.items():
+            self.torque_pub.publish(C.torque_commands_msg(
+                stamp, [self.joints[i] for i, _ in group], [out.command_nm for _, out in group]))
+            publish_state = False
+            for i, out in group:
+                self._states[i] = out.state
+                publish_state |= (self.cores[i].steps % self._state_every == 0
+                                  or out.status != self._last_statuses[i] or not out.step)
+                self._last_statuses[i] = out.status
+                if out.step and now is not None:
+                    self.cores[i].note_published(out, now)
+            if publish_state:
+                states = self._states
+                self.state_pub.publish(C.named_vector_msg(
+                    stamp, self._state_names, [state[f] for f in range(len(C.CONTROLLER_STATE_FIELDS))
+                                               for state in states]))
+
     # -- watchdog, enable, parameters, diagnostics ------------------------------------------------
     def on_tick(self) -> None:
         if self.core is None:
             return
         core = self.core
-        if C.DESIRED_SLIP not in core.monitor.latest:
+        if any(t not in core.monitor.latest for t in core.monitor.optional):
             self._announce_desired_slip()
-        out = core.tick(self.wall_ns(), self.clock_ns())
-        if out is not None:
-            self._publish(out)
-        if core.log:
-            for line in core.log:
-                self.get_logger().error(line)
-            core.log.clear()
+        wall, now = self.wall_ns(), self.clock_ns()
+        outs = [(i, out) for i, c in enumerate(self.cores) if (out := c.tick(wall, now)) is not None]
+        if outs:
+            if self.single:
+                self._publish(outs[0][1])
+            else:
+                self._publish_joints(outs)
+        for joint, c in zip(self.joints, self.cores):
+            for line in c.log:
+                self.get_logger().error(line if self.single else f"{joint}: {line}")
+            c.log.clear()
 
     def on_enable(self, request: SetBool.Request, response: SetBool.Response) -> SetBool.Response:
         want = bool(request.data)
@@ -244,36 +347,42 @@ class ControllerNode(LifecycleNode):
     def on_set_parameters(self, params) -> SetParametersResult:
         changes = {p.name: _plain(p.value) for p in params}
         reasons = P.validate_update(self.values, changes)
-        if not reasons and self.core is not None:
-            reasons = self.core.update(changes)
+        for core in self.cores:  # the same check in each core: all take the update or none
+            reasons = reasons or core.update(changes)
         if reasons:
             return SetParametersResult(successful=False, reason="; ".join(reasons))
         self.values.update(changes)
         return SetParametersResult(successful=True)
 
     def publish_diagnostics(self) -> None:
-        status = DiagnosticStatus(name="railslip_controller", hardware_id=self.axle)
-        kv = [KeyValue(key="lifecycle", value=self.lifecycle)]
-        if self.core is None:
-            status.level = DiagnosticStatus.ERROR if self.config_error else DiagnosticStatus.WARN
-            status.message = self.config_error or f"{self.lifecycle}: not configured"
-        else:
-            status.name = f"railslip_controller: {self.core.law.name}"
-            level, status.message, values = self.core.diagnostics(self.clock_ns())
-            status.level = {"OK": DiagnosticStatus.OK, "WARN": DiagnosticStatus.WARN,
-                            "ERROR": DiagnosticStatus.ERROR}[level]
-            kv += [KeyValue(key=k, value=v) for k, v in values]
-        status.values = kv
-        msg = DiagnosticArray(status=[status])
+        """One DiagnosticStatus per joint (``hardware_id`` = the joint), in one DiagnosticArray."""
+        statuses = []
+        for i, joint in enumerate(self.joints):
+            status = DiagnosticStatus(name="railslip_controller", hardware_id=joint)
+            kv = [KeyValue(key="lifecycle", value=self.lifecycle)]
+            if not self.cores:
+                status.level = DiagnosticStatus.ERROR if self.config_error else DiagnosticStatus.WARN
+                status.message = self.config_error or f"{self.lifecycle}: not configured"
+            else:
+                core = self.cores[i]
+                status.name = f"railslip_controller: {core.law.name}"
+                level, status.message, values = core.diagnostics(self.clock_ns())
+                status.level = {"OK": DiagnosticStatus.OK, "WARN": DiagnosticStatus.WARN,
+                                "ERROR": DiagnosticStatus.ERROR}[level]
+                kv += [KeyValue(key=k, value=v) for k, v in values]
+            status.values = kv
+            statuses.append(status)
+        msg = DiagnosticArray(status=statuses)
         msg.header.stamp = self.get_clock().now().to_msg()
         self.diag_pub.publish(msg)
 
     def publish_zero(self, why: str) -> None:
         """0 N m now, stamped with the node clock, and wait (bounded) until it is acknowledged."""
         stamp = self.get_clock().now().nanoseconds
-        self.torque_pub.publish(C.torque_command_msg(stamp, 0.0, self.axle))
-        if self.core is not None:
-            self.core.force_zero()
+        self.torque_pub.publish(C.torque_command_msg(stamp, 0.0, self.axle) if self.single
+                                else C.torque_commands_msg(stamp, self.joints, [0.0] * len(self.joints)))
+        for core in self.cores:
+            core.force_zero()
         self.torque_pub.wait_for_all_acked(Duration(seconds=ACK_TIMEOUT_S))
         self.get_logger().info(f"{why}: 0 N m published")
 

@@ -46,6 +46,7 @@ from railslip_msgs_py.contract.names import (
     DESIRED_SLIP,
     MOTOR_CURRENT,
     STATUS_CODES,
+    TRACTION_DEMAND,
     VEHICLE_ACCELERATION,
     VEHICLE_VELOCITY,
     WHEEL_SPEED,
@@ -90,7 +91,9 @@ class ControllerCore:
         self.requested_slip = math.nan  # s_d before the supervisor (desired_slip is the law's)
         self.current_map = P.current_map(self.values)
         self.period_ns = int(round(self.values["control_period_s"] * 1e9))
-        required = [VEHICLE_VELOCITY, MOTOR_CURRENT]
+        # T_N from the drive's current (motor.*) or, torque_input joint_effort, from wheel_speed's effort
+        self.torque_from_effort = self.values["torque_input"] == "joint_effort"
+        required = [VEHICLE_VELOCITY] + ([] if self.torque_from_effort else [MOTOR_CURRENT])
         if self.law.uses_acceleration:
             required.append(VEHICLE_ACCELERATION)
         if self.values["require_desired_slip"]:
@@ -98,6 +101,11 @@ class ControllerCore:
         self.required = tuple(required)
         self.monitor = InputMonitor(self.required, 0, 0)
         self.monitor.optional = () if DESIRED_SLIP in self.required else (DESIRED_SLIP,)
+        # the driver's demand from traction_demand: waited for while it follows the sampling clock
+        # (as an optional desired_slip), stale after demand.stale_after_s (docs/four_axle.md)
+        self.demand_topic = bool(self.values["demand.enabled"]) and self.values["demand.source"] == "topic"
+        if self.demand_topic:
+            self.monitor.optional += (TRACTION_DEMAND,)
         self._configure_monitor()
         self.enabled = bool(self.values["start_enabled"])
         self.pending = None
@@ -138,7 +146,10 @@ class ControllerCore:
         m.future_tolerance_ns, m.max_age_ns = self._ns("stamps.future_tolerance_s"), self._ns("stamps.max_age_s")
         m.resync_samples = int(v["stamps.resync_samples"])
         current = float(v["plausibility.current_max_a"])
-        m.limits = {WHEEL_SPEED: (float(v["plausibility.wheel_speed_max_rad_s"]), 0.0),
+        torque = float(v["plausibility.torque_max_nm"])
+        m.limits = {WHEEL_SPEED: (float(v["plausibility.wheel_speed_max_rad_s"]),
+                                  torque if self.torque_from_effort else 0.0),
+                    TRACTION_DEMAND: (torque, 0.0),
                     VEHICLE_VELOCITY: (float(v["plausibility.velocity_max_m_s"]), 0.0),
                     VEHICLE_ACCELERATION: (float(v["plausibility.acceleration_max_m_s2"]), 0.0),
                     MOTOR_CURRENT: (current, current),
@@ -252,15 +263,20 @@ class ControllerCore:
         if self._wd_kind:
             self._watchdog_over()
         latest = self.monitor.latest
-        current = latest.get(MOTOR_CURRENT)
-        torque_nm = self.current_map.torque_nm(current.value, current.extra) if current else math.nan
+        if self.torque_from_effort:
+            torque_nm = trigger.extra
+        else:
+            current = latest.get(MOTOR_CURRENT)
+            torque_nm = self.current_map.torque_nm(current.value, current.extra) if current else math.nan
         if not self.enabled:
             return [self._hold(t_ns, "disabled", dt_s, torque_nm)]
-        self.stale_reasons = self.monitor.stale(t_ns)
+        self.stale_reasons = self.monitor.stale(t_ns) + (self._demand_stale(t_ns) if self.demand_topic else [])
         if self.stale_reasons:
             return [self._hold(t_ns, "stale_input", dt_s, torque_nm)]
-        if self.monitor.rejected_inputs():
-            self.stale_reasons = [f"{t}: newest sample rejected" for t in self.monitor.rejected_inputs()]
+        rejected = self.monitor.rejected_inputs() + (
+            [TRACTION_DEMAND] if self.demand_topic and TRACTION_DEMAND in self.monitor.bad else [])
+        if rejected:
+            self.stale_reasons = [f"{t}: newest sample rejected" for t in rejected]
             return [self._hold(t_ns, "invalid_input", dt_s, torque_nm)]
         self._step_dt_s = dt_s
         try:
@@ -358,10 +374,26 @@ class ControllerCore:
 
     def _demand_window(self, s_d: float) -> tuple[float, float] | None:
         """The driver's demand as a command window (``demand.*``; railslip_control.laws.demand):
-        the law is clipped to [-T_max, D] in traction, [D, T_max] in braking; None when off."""
+        the law is clipped to [-T_max, D] in traction, [D, T_max] in braking; None when off. D is
+        ``demand.torque_nm`` or, ``demand.source: topic``, the newest accepted traction_demand
+        (a step with a stale or rejected one is held before it gets here)."""
         if not self.values["demand.enabled"]:
             return None
-        return demand_window(float(self.values["demand.torque_nm"]), self.law.limits.torque_max_nm, s_d < 0.0)
+        d = self.monitor.latest[TRACTION_DEMAND].value if self.demand_topic else float(self.values["demand.torque_nm"])
+        return demand_window(d, self.law.limits.torque_max_nm, s_d < 0.0)
+
+    def _demand_stale(self, t_ns: int) -> list[str]:
+        """Why the traction_demand cannot be used for the step at ``t_ns`` (none yet, older than
+        demand.stale_after_s, or ahead of it by more than the future tolerance); empty when fresh."""
+        sample = self.monitor.latest.get(TRACTION_DEMAND)
+        if sample is None:
+            return [f"{TRACTION_DEMAND}: no sample yet"]
+        age = t_ns - sample.stamp_ns
+        if age > self._ns("demand.stale_after_s"):
+            return [f"{TRACTION_DEMAND}: {age / 1e6:.1f} ms old (> demand.stale_after_s)"]
+        if -age > self.monitor.future_tolerance_ns:
+            return [f"{TRACTION_DEMAND}: {-age / 1e6:.1f} ms ahead of wheel_speed"]
+        return []
 
     def _hold(self, t_ns: int, status: str, dt_s: float, torque_nm: float) -> StepOutput:
         """Do not act on this step: the law is held (adaptation frozen, filters restart) and the

@@ -150,6 +150,11 @@ CONTROLLER_PARAMETERS: tuple[ParamSpec, ...] = (
        "traction); false: the law alone, always at the slip it tracks"),
     _p("demand.torque_nm", 0.0, "N m", "the driver's torque demand D for this axle, signed as s_d (a demand "
        "of the other sign counts as 0)", lo=-1e7, hi=1e7),
+    _p("demand.source", "parameter", "-", "where D comes from: parameter (demand.torque_nm, the same for every "
+       "joint) or topic (traction_demand, effort per joint, stamped; docs/contract.md)", read_only=True,
+       choices=("parameter", "topic")),
+    _p("demand.stale_after_s", 0.5, "s", "demand.source topic: a traction_demand older than this (against "
+       "wheel_speed's stamp), or none yet: the torque ramps to 0 (traction cut off)", lo=0.0, lo_open=True, hi=60.0),
     # -- the re-adhesion supervisor above the law (railslip_control.supervision.readhesion, docs/adhesion_loss.md)
     _p("supervisor.enabled", _S.enabled, "-", "shape the law's slip reference on macro-slip (beyond the paper)"),
     _p("supervisor.slip_margin", _S.slip_margin, "-", "trip when the slip is this far beyond the reference "
@@ -226,6 +231,11 @@ CONTROLLER_PARAMETERS: tuple[ParamSpec, ...] = (
     _p("start_enabled", False, "-", "publish torque from the start (else only after ~/enable true)"),
     _p("axle_joint", "axle_1", "-", "JointState name of the driven axle in wheel_speed and torque_command",
        read_only=True),
+    _p("joints", (), "-", "JointState names of the driven axles this node serves, one ControllerCore each "
+       "(docs/four_axle.md); empty: the one axle_joint", read_only=True, variable_length=True, element_type=str),
+    _p("torque_input", "motor_current", "-", "where the motor torque T_N comes from: motor_current through motor.* "
+       "(one drive), or joint_effort: wheel_speed's effort[i] per joint [N m] (required with more than one joint)",
+       read_only=True, choices=("motor_current", "joint_effort")),
     _p("sensor_qos_reliability", "reliable", "-", "QoS reliability of the input subscriptions",
        read_only=True, choices=("reliable", "best_effort")),
     _p("input_topics", "separate", "-", "where the inputs come from: the separate topics (wheel_speed, "
@@ -263,6 +273,8 @@ CONTROLLER_PARAMETERS: tuple[ParamSpec, ...] = (
        lo=0.0, lo_open=True, hi=1e4),
     _p("plausibility.current_max_a", 1e4, "A", "|i_d| or |i_q| above this is implausible",
        lo=0.0, lo_open=True, hi=1e6),
+    _p("plausibility.torque_max_nm", 2e5, "N m", "torque_input joint_effort: |T_N| (wheel_speed effort) and "
+       "|traction_demand| above this are implausible", lo=0.0, lo_open=True, hi=1e7),
     _p("plausibility.desired_slip_max", 1.0, "-", "|s_d| above this is implausible", lo=0.0, lo_open=True, hi=10.0),
     _p("plausibility.desired_slip_rate_max_1_s", 100.0, "1/s", "|ds_d/dt| above this is implausible",
        lo=0.0, lo_open=True, hi=1e6),
@@ -298,7 +310,8 @@ def validate(values: dict[str, Any]) -> list[str]:
 
 def hard_limit_reasons(v: dict[str, Any]) -> list[str]:
     """The bounds one parameter sets on another (the read-only hard limits, the watchdog's
-    [2 control periods, 1 s]); each reason names both parameters."""
+    [2 control periods, 1 s], several joints need joint_effort and separate topics); each reason
+    names both parameters."""
     reasons = []
     hard = float(v["limits.torque_hard_max_nm"])
     for name in ("limits.torque_max_nm", "limits.guard_torque_nm"):
@@ -309,6 +322,14 @@ def hard_limit_reasons(v: dict[str, Any]) -> list[str]:
     if float(v["limits.torque_ramp_nm_s"]) > ramp_hard:
         reasons.append(f"limits.torque_ramp_nm_s must be <= limits.torque_ramp_hard_max_nm_s "
                        f"({ramp_hard:g} N m/s, read-only); got {v['limits.torque_ramp_nm_s']!r}")
+    joints = tuple(v["joints"])
+    if len(joints) > 1 and v["torque_input"] != "joint_effort":
+        reasons.append(f"joints has {len(joints)} axles: torque_input must be joint_effort (motor_current carries "
+                       f"one drive's current); got {v['torque_input']!r}")
+    if len(joints) > 1 and v["input_topics"] == "drive_state":
+        reasons.append(f"joints has {len(joints)} axles: input_topics must be separate (drive_state carries one axle)")
+    if len(set(joints)) != len(joints):
+        reasons.append(f"joints must not repeat a name; got {list(joints)}")
     two_periods = 2.0 * float(v["control_period_s"])
     if float(v["watchdog_timeout_s"]) < two_periods:
         reasons.append(f"watchdog_timeout_s must be >= 2 control periods (2 x control_period_s = "

@@ -39,10 +39,13 @@ from railslip_msgs_py.contract.names import (  # noqa: F401  (re-exported: the c
     DRIVE_STATE_REQUIRED,
     GROUND_TRUTH,
     GROUND_TRUTH_FIELDS,
+    joint_fields,
     MOTOR_CURRENT,
     STATUS_CODES,
     TORQUE_COMMAND,
+    TRACTION_DEMAND,
     VEHICLE_ACCELERATION,
+    VEHICLE_FIELDS,
     VEHICLE_VELOCITY,
     WHEEL_SPEED,
 )
@@ -84,6 +87,24 @@ def wheel_speed_msg(t_ns: int, speeds_rad_s: dict[str, float]) -> JointState:
 def wheel_speed_from_msg(msg: JointState, axle: str = DEFAULT_AXLE) -> Sample:
     """The driven axle's wheel speed [rad/s]; the joint is found by name."""
     return _joint_sample(msg, axle, "wheel_speed", "velocity")
+
+
+def wheel_speed_effort_from_msg(msg: JointState, axle: str = DEFAULT_AXLE) -> Sample:
+    """Sample(value = the axle's wheel speed [rad/s], extra = its motor torque T_N [N m] from
+    ``effort``): the ``torque_input: joint_effort`` form, where the drive reports T_N per joint."""
+    speed = _joint_sample(msg, axle, "wheel_speed", "velocity")
+    return Sample(speed.stamp_ns, speed.value, _joint_sample(msg, axle, "wheel_speed", "effort").value)
+
+
+def wheel_speeds_msg(t_ns: int, joints, speeds_rad_s, torques_nm=None) -> JointState:
+    """wheel_speed for several joints: velocity[i] = omega_i [rad/s] and, when ``torques_nm`` is
+    given, effort[i] = T_N,i [N m] (the joint_effort form)."""
+    msg = set_stamp(JointState(), t_ns)
+    msg.name = list(joints)
+    msg.velocity = [float(v) for v in speeds_rad_s]
+    if torques_nm is not None:
+        msg.effort = [float(t) for t in torques_nm]
+    return msg
 
 
 def _joint_sample(msg: JointState, axle: str, topic: str, field: str) -> Sample:
@@ -158,6 +179,45 @@ def torque_command_msg(t_ns: int, torque_nm: float, axle: str = DEFAULT_AXLE) ->
 
 def torque_command_from_msg(msg: JointState, axle: str = DEFAULT_AXLE) -> Sample:
     return _joint_sample(msg, axle, "torque_command", "effort")
+
+
+def torque_commands_msg(t_ns: int, joints, torques_nm) -> JointState:
+    """torque_command for several joints: effort[i] = T_z of ``joints[i]`` [N m]; refuses non-finite."""
+    efforts = [float(t) for t in torques_nm]
+    if not all(math.isfinite(t) for t in efforts):
+        raise ContractError(f"refusing to build a torque command from {efforts!r}")
+    msg = set_stamp(JointState(), t_ns)
+    msg.name = list(joints)
+    msg.effort = efforts
+    return msg
+
+
+def torque_commands_from_msg(msg: JointState) -> dict[str, float]:
+    """{joint: T_z [N m]} of a torque_command with any number of joints."""
+    if len(msg.effort) != len(msg.name):
+        raise ContractError(f"torque_command: {len(msg.name)} names but {len(msg.effort)} efforts")
+    return dict(zip(msg.name, (float(t) for t in msg.effort)))
+
+
+# -- the driver's demand ----------------------------------------------------------------------
+def traction_demand_msg(t_ns: int, joints, torques_nm) -> JointState:
+    """traction_demand: effort[i] = the driver's torque demand D for ``joints[i]`` [N m] at the
+    wheel, signed as the torque (braking < 0)."""
+    msg = set_stamp(JointState(), t_ns)
+    msg.name = list(joints)
+    msg.effort = [float(t) for t in torques_nm]
+    return msg
+
+
+def traction_demand_from_msg(msg: JointState, axle: str = DEFAULT_AXLE) -> Sample:
+    """The demand D [N m] for the joint named ``axle``."""
+    return _joint_sample(msg, axle, TRACTION_DEMAND, "effort")
+
+
+def ground_truth_fields(joints) -> tuple[str, ...]:
+    """ground_truth's names for ``joints``: GROUND_TRUTH_FIELDS for one (the single-axle layout),
+    ``<joint>/<field>`` for the per-axle fields and velocity_m_s, distance_m once for several."""
+    return joint_fields(GROUND_TRUTH_FIELDS, tuple(joints), VEHICLE_FIELDS)
 
 
 # -- named vectors ----------------------------------------------------------------------------

@@ -9,6 +9,7 @@ MOTOR_CURRENT = "motor_current"  # geometry_msgs/Vector3Stamped, x = i_d [A], y 
 DESIRED_SLIP = "desired_slip"  # geometry_msgs/Vector3Stamped, x = s_d [-], y = ds_d/dt [1/s]
 DRIVE_STATE = "drive_state"  # sensor_msgs/JointState named vector, DRIVE_STATE_FIELDS: every input in one
 TORQUE_COMMAND = "torque_command"  # sensor_msgs/JointState, effort [N m] per driven axle
+TRACTION_DEMAND = "traction_demand"  # sensor_msgs/JointState, effort = the driver's torque demand [N m] per axle
 CONTROLLER_STATE = "controller_state"  # sensor_msgs/JointState named vector, CONTROLLER_STATE_FIELDS
 GROUND_TRUTH = "ground_truth"  # sensor_msgs/JointState named vector, GROUND_TRUTH_FIELDS
 CLOCK = "/clock"  # rosgraph_msgs/Clock (simulator, lockstep and real time)
@@ -31,6 +32,15 @@ GROUND_TRUTH_FIELDS = (
     "slip", "mu", "adhesion_force_n", "available_force_n", "normal_force_n", "velocity_m_s",
     "wheel_speed_rad_s", "torque_nm", "distance_m",
 )
+VEHICLE_FIELDS = ("velocity_m_s", "distance_m")  # one value per vehicle; the others are per axle
+
+
+def joint_fields(fields: tuple[str, ...], joints: tuple[str, ...], shared: tuple[str, ...] = ()) -> tuple[str, ...]:
+    """A named vector's names for several joints: ``<joint>/<field>`` per joint for each per-axle
+    field (``shared`` ones once, unprefixed); one joint: ``fields`` unchanged (the single-axle layout)."""
+    if len(joints) == 1:
+        return tuple(fields)
+    return tuple(name for f in fields for name in ((f,) if f in shared else (f"{j}/{f}" for j in joints)))
 # drive_state: one stamped message per sample carrying every input of the separate topics above
 # (name = entry names, position = values; an entry left out was not sampled this period). Entry ->
 # the separate topic whose sample it stands for (the controller's bookkeeping, rejections and
