@@ -27,7 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["AVAILABLE", "ENABLED", "REASON", "enabled", "ep07_derivatives", "ep07_rk4", "rig_derivatives", "rig_rk4"]
+__all__ = ["AVAILABLE", "ENABLED", "REASON", "enabled", "ep07_derivatives", "ep07_rk4", "ep07_rk4_into", "rig_derivatives", "rig_rk4"]
 
 os.environ.setdefault("NUMBA_CACHE_DIR", str(Path.home() / ".cache" / "railslip" / "numba"))
 
@@ -93,15 +93,20 @@ def _mu59(mu_max, s_max, k, s):
 (E_R, E_J, E_M, E_N0, E_OSC, E_FN, E_LAG, E_GAIN, E_MU, E_SMAX, E_KAPPA, E_CK, E_SREG, E_FDX, E_RDX) = range(15)
 
 
-@_jit(f"void({_F}, {_A}, {_F}, {_A}, {_A}, {_A}, {_A})")
-def _ep07_rhs(t, x, t_z, pv, friction, resistance, out):
-    """ep07_rhs (eqs. (1)-(5)) into ``out``."""
+@_jit(f"{_F}({_A}, {_F})")
+def _normal(pv, t):
+    """EP07BogieParams.normal_force: N(t)."""
+    return pv[E_N0] * (1.0 + pv[E_OSC] * math.sin(2.0 * math.pi * pv[E_FN] * t))
+
+
+@_jit(f"void({_A}, {_F}, {_A}, {_A}, {_A}, {_F}, {_A})")
+def _ep07_rhs_n(x, t_z, pv, friction, resistance, normal, out):
+    """ep07_rhs with N(t) given (RK4 needs it at t, t + h/2 twice, t + h: computed once each)."""
     omega, v, t_n = x[0], x[1], x[2]
     sreg = pv[E_SREG]
     den = v if abs(v) >= sreg else math.copysign(sreg, v)
     s = (omega * pv[E_R] - v) / den
     factor = (7.5 / (3.6 * abs(v) + 44.0) + 0.161) / _CK_AT_REST if pv[E_CK] != 0.0 else 1.0
-    normal = pv[E_N0] * (1.0 + pv[E_OSC] * math.sin(2.0 * math.pi * pv[E_FN] * t))
     f_a = _mu59(pv[E_MU], pv[E_SMAX], pv[E_KAPPA], s) * factor * normal
     out[0] = (t_n - pv[E_R] * f_a - _table(friction, pv[E_FDX], omega)) / pv[E_J]
     out[1] = (f_a - _table(resistance, pv[E_RDX], v)) / pv[E_M]
@@ -109,28 +114,43 @@ def _ep07_rhs(t, x, t_z, pv, friction, resistance, out):
     out[3] = v
 
 
-@_jit(f"{_A}({_F}, {_A}, {_F}, {_F}, int64, {_A}, {_A}, {_A})")
-def ep07_rk4(t_s, x0, u, h, n, pv, friction, resistance):
-    """protocol.rk4 with ep07_rhs: n steps of length h from (t_s, x0), u held; returns x."""
-    k = x0.shape[0]
-    x = x0.copy()
-    k1, k2, k3, k4 = np.empty(k), np.empty(k), np.empty(k), np.empty(k)
-    xs = np.empty(k)
+@_jit(f"void({_F}, {_A}, {_F}, {_A}, {_A}, {_A}, {_A})")
+def _ep07_rhs(t, x, t_z, pv, friction, resistance, out):
+    """ep07_rhs (eqs. (1)-(5)) into ``out``."""
+    _ep07_rhs_n(x, t_z, pv, friction, resistance, _normal(pv, t), out)
+
+
+@_jit(f"void({_F}, {_A}, {_F}, {_F}, int64, {_A}, {_A}, {_A}, float64[:, :])")
+def ep07_rk4_into(t_s, x, u, h, n, pv, friction, resistance, work):
+    """protocol.rk4 with ep07_rhs in place: n steps of length h from (t_s, x), u held, into x;
+    ``work`` is scratch of shape (5, len(x)) (the offline kernel steps without allocating)."""
+    k = x.shape[0]
+    k1, k2, k3, k4, xs = work[0], work[1], work[2], work[3], work[4]
     t = t_s
+    n_t = _normal(pv, t)
     for _ in range(n):
-        _ep07_rhs(t, x, u, pv, friction, resistance, k1)
+        n_half, n_end = _normal(pv, t + 0.5 * h), _normal(pv, t + h)
+        _ep07_rhs_n(x, u, pv, friction, resistance, n_t, k1)
         for i in range(k):
             xs[i] = x[i] + 0.5 * h * k1[i]
-        _ep07_rhs(t + 0.5 * h, xs, u, pv, friction, resistance, k2)
+        _ep07_rhs_n(xs, u, pv, friction, resistance, n_half, k2)
         for i in range(k):
             xs[i] = x[i] + 0.5 * h * k2[i]
-        _ep07_rhs(t + 0.5 * h, xs, u, pv, friction, resistance, k3)
+        _ep07_rhs_n(xs, u, pv, friction, resistance, n_half, k3)
         for i in range(k):
             xs[i] = x[i] + h * k3[i]
-        _ep07_rhs(t + h, xs, u, pv, friction, resistance, k4)
+        _ep07_rhs_n(xs, u, pv, friction, resistance, n_end, k4)
         for i in range(k):
             x[i] = x[i] + h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
         t += h
+        n_t = n_end  # N at the new t: the same t + h
+
+
+@_jit(f"{_A}({_F}, {_A}, {_F}, {_F}, int64, {_A}, {_A}, {_A})")
+def ep07_rk4(t_s, x0, u, h, n, pv, friction, resistance):
+    """protocol.rk4 with ep07_rhs: n steps of length h from (t_s, x0), u held; returns x."""
+    x = x0.copy()
+    ep07_rk4_into(t_s, x, u, h, n, pv, friction, resistance, np.empty((5, x.shape[0])))
     return x
 
 

@@ -40,16 +40,25 @@ from railslip_sim.plants import compiled
 __all__ = ["coverage", "run_kernel"]
 
 if compiled.AVAILABLE:
+    import hashlib
+    import os
+    from pathlib import Path
+
     import numba
 
     _njit = numba.njit(cache=True, nogil=True)
+    # numba's cache checks only the cached function's own file; the kernel inlines the plant's compiled
+    # functions, so its cache lives in a folder named after both sources (a change to either recompiles)
+    _STAMP = hashlib.sha1(b"".join(Path(f).read_bytes() for f in (__file__, compiled.__file__))).hexdigest()[:16]
+    _CACHE_DIR = numba.config.CACHE_DIR
+    numba.config.CACHE_DIR = os.path.join(_CACHE_DIR, f"kernel_{_STAMP}") if _CACHE_DIR else _CACHE_DIR
 else:  # pragma: no cover - without numba nothing here is called (coverage says no)
     def _njit(func):
         return func
 
 from railslip_sim.plants.compiled import (  # noqa: E402
     E_CK, E_FN, E_GAIN, E_KAPPA, E_LAG, E_MU, E_N0, E_OSC, E_R, E_SMAX, E_SREG,
-    _CK_AT_REST, _ep07_rhs, _mu59, ep07_rk4)
+    _CK_AT_REST, _ep07_rhs, _mu59, ep07_rk4_into)
 
 STATUS = ("tracking", "saturated", "below_band", "above_band", "invalid_input")
 _TRACK, _SAT, _BELOW, _ABOVE, _INVALID = 0.0, 1.0, 2.0, 3.0, 4.0
@@ -584,13 +593,15 @@ def closed_loop(k0, k1, block, ps, pv, base, friction, resistance, rc_t, rc_mu, 
     nan = math.nan
     sample = np.empty(6)
     rhs_out = np.empty(4)
+    work = np.empty((5, 4))
+    x = ps[:4]  # the plant state, a view
     decay = math.exp(-(lp[L_BETA] if loop == 3 else lp[L_BD]) * dt)
     adaptive = law_kind == 1
     for k in range(k0, k1):
         t = ps[P_T]
         # plant.measure(): the acceleration with the command and curve of the last period
         _set_curve(pv, base, rc_mu, rc_smax, rc_kappa, int(ps[P_CURVE]))
-        _ep07_rhs(t, ps[:4], ps[P_CMD], pv, friction, resistance, rhs_out)
+        _ep07_rhs(t, x, ps[P_CMD], pv, friction, resistance, rhs_out)
         omega_m, v_m, accel_m = _measure(rng, rng2, sp, ss, dl_t, dl_v, t, ps[0], ps[1], rhs_out[1])
         torque_m = ps[2]
         # plant.truth()
@@ -645,10 +656,13 @@ def closed_loop(k0, k1, block, ps, pv, base, friction, resistance, rc_t, rc_mu, 
         if pv[E_LAG] == 0.0:
             ps[2] = pv[E_GAIN] * t_z
         _set_curve(pv, base, rc_mu, rc_smax, rc_kappa, idx)
-        x = ep07_rk4(t, ps[:4], t_z, h, n_sub, pv, friction, resistance)
-        ps[0], ps[1], ps[2], ps[3] = x[0], x[1], x[2], x[3]
+        ep07_rk4_into(t, x, t_z, h, n_sub, pv, friction, resistance, work)
         ps[P_T] = t + dt
     return k1, 0
+
+
+if compiled.AVAILABLE:
+    numba.config.CACHE_DIR = _CACHE_DIR  # every compiled function above has its cache locator now
 
 
 # -- the Python side: what is covered, packing the objects' state in, and back out ------------------
