@@ -27,7 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["AVAILABLE", "ENABLED", "REASON", "enabled", "ep07_derivatives", "ep07_rk4", "ep07_rk4_into", "rig_derivatives", "rig_rk4"]
+__all__ = ["AVAILABLE", "ENABLED", "REASON", "enabled", "ep07_derivatives", "ep07_rk4", "ep07_rk4_into", "rig_derivatives", "rig_rk4", "rig_rk4_into"]
 
 os.environ.setdefault("NUMBA_CACHE_DIR", str(Path.home() / ".cache" / "railslip" / "numba"))
 
@@ -221,13 +221,12 @@ def _rig_rhs(t, x, t_z, pv, out):
     out[6] = omega_2 * r2
 
 
-@_jit(f"{_A}({_F}, {_A}, {_F}, {_F}, int64, {_A})")
-def rig_rk4(t_s, x0, u, h, n, pv):
-    """protocol.rk4 with rig_rhs: n steps of length h from (t_s, x0), u held; returns x."""
-    k = x0.shape[0]
-    x = x0.copy()
-    k1, k2, k3, k4 = np.empty(k), np.empty(k), np.empty(k), np.empty(k)
-    xs = np.empty(k)
+@_jit(f"void({_F}, {_A}, {_F}, {_F}, int64, {_A}, float64[:, :])")
+def rig_rk4_into(t_s, x, u, h, n, pv, work):
+    """protocol.rk4 with rig_rhs in place: n steps of length h from (t_s, x), u held, into x;
+    ``work`` is scratch of shape (5, len(x))."""
+    k = x.shape[0]
+    k1, k2, k3, k4, xs = work[0], work[1], work[2], work[3], work[4]
     t = t_s
     for _ in range(n):
         _rig_rhs(t, x, u, pv, k1)
@@ -243,6 +242,13 @@ def rig_rk4(t_s, x0, u, h, n, pv):
         for i in range(k):
             x[i] = x[i] + h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
         t += h
+
+
+@_jit(f"{_A}({_F}, {_A}, {_F}, {_F}, int64, {_A})")
+def rig_rk4(t_s, x0, u, h, n, pv):
+    """protocol.rk4 with rig_rhs: n steps of length h from (t_s, x0), u held; returns x."""
+    x = x0.copy()
+    rig_rk4_into(t_s, x, u, h, n, pv, np.empty((5, x.shape[0])))
     return x
 
 

@@ -7,7 +7,8 @@ The readable code is the reference, and this module repeats its arithmetic in th
 (no ``fastmath``, so IEEE operations as CPython does them):
 
 - the EP07 plant: :func:`railslip_sim.plants.compiled.ep07_rk4` (itself ``ep07_rhs`` + ``rk4``),
-  ``EP07Bogie.measure``/``truth``/``before_step``/``step``, rail changes, Curtius-Kniffler;
+  ``EP07Bogie.measure``/``truth``/``before_step``/``step``, rail changes, Curtius-Kniffler; and the
+  PMSM rig (``rig_rk4``, ``PMSMRig.measure``/``truth``: encoder quantum, current noise);
 - the sensors: :class:`railslip_sim.plants.sensors.SensorChain` (every stage: white and
   band-limited noise, encoder, quantum, delay, outliers, acceleration noise), drawing from the
   plant's own ``numpy.random.Generator`` objects (numba draws the same numbers from them and
@@ -58,7 +59,10 @@ else:  # pragma: no cover - without numba nothing here is called (coverage says 
 
 from railslip_sim.plants.compiled import (  # noqa: E402
     E_CK, E_FN, E_GAIN, E_KAPPA, E_LAG, E_MU, E_N0, E_OSC, E_R, E_SMAX, E_SREG,
-    _CK_AT_REST, _ep07_rhs, _mu59, ep07_rk4_into)
+    _CK_AT_REST, _ep07_rhs, _mu59, _rig_rhs, ep07_rk4_into, rig_rk4_into)
+from railslip_sim.plants.compiled import (  # noqa: E402
+    P_FN as RP_FN, P_KAPPA as RP_KAPPA, P_LD as RP_LD, P_LQ as RP_LQ, P_MU as RP_MU, P_N as RP_N, P_OSC as RP_OSC,
+    P_PP as RP_PP, P_PSI as RP_PSI, P_R1 as RP_R1, P_R2 as RP_R2, P_SMAX as RP_SMAX, P_SREG as RP_SREG)
 
 STATUS = ("tracking", "saturated", "below_band", "above_band", "invalid_input")
 _TRACK, _SAT, _BELOW, _ABOVE, _INVALID = 0.0, 1.0, 2.0, 3.0, 4.0
@@ -585,14 +589,55 @@ def _set_curve(pv, base, rc_mu, rc_smax, rc_kappa, idx):
 
 
 @_njit
+def _profile(prof_t, prof_s, t):
+    """SlipProfile.__call__: (s_d, ds_d/dt) at t."""
+    if t <= prof_t[0]:
+        return prof_s[0], 0.0
+    for i in range(prof_t.shape[0] - 1):
+        if t < prof_t[i + 1]:
+            rate = (prof_s[i + 1] - prof_s[i]) / (prof_t[i + 1] - prof_t[i])
+            return prof_s[i] + rate * (t - prof_t[i]), rate
+    return prof_s[prof_s.shape[0] - 1], 0.0
+
+
+@_njit
+def _control(col, truth, omega_m, v_m, accel_m, torque_m, s_d, s_d_rate, dt, est_kind, ep, es, adaptive, tracking,
+             loop, lp, ls, uses_accel, sup_state, law_r, sample, decay):
+    """The runner's step after the plant's readings: estimation stage, law, the trace column (TRACE_FIELDS
+    order; ``truth`` = t, slip, v, omega, T_N, F_a, available force, N, distance). Returns T_z."""
+    nan = math.nan
+    if est_kind > 0:
+        _est_step(est_kind == 1, ep, es, omega_m, v_m, accel_m, torque_m, dt)
+        w_in, v_in, a_in = es[X_OMEGA], es[X_V], es[X_ACC]
+        e_w, e_v, e_s, e_r = es[X_OMEGA], es[X_V], es[X_SLIP], es[X_SRATE]
+    else:
+        w_in, v_in, a_in = omega_m, v_m, accel_m if uses_accel else 0.0
+        e_w = e_v = e_s = e_r = nan
+    t_z = _law_step(adaptive, tracking, loop, lp, ls, w_in, v_in, torque_m, s_d, dt, a_in, s_d_rate, sample, decay)
+    if adaptive:
+        fs = ls[S_Y] if loop != 0 else nan
+        c_mu, c_f1, c_f2, a_1, a_2 = ls[S_TH0], ls[S_TH1], ls[S_TH2], ls[S_A0], ls[S_A1]
+    else:
+        fs = c_mu = c_f1 = c_f2 = a_1 = a_2 = nan
+    slip_measured = (omega_m * law_r - v_m) / v_m if v_m != 0.0 else nan
+    col[0], col[1], col[2], col[3], col[4], col[5], col[6] = truth[0], truth[1], s_d, truth[2], truth[3], t_z, truth[4]
+    col[7], col[8], col[9], col[10], col[11], col[12] = ls[S_TND], fs, truth[5], truth[6], truth[7], truth[8]
+    col[13], col[14], col[15], col[16], col[17] = c_mu, c_f1, c_f2, a_1, a_2
+    col[18] = 1.0 if ls[S_STATUS] == _TRACK or ls[S_STATUS] == _SAT else 0.0
+    col[19], col[20], col[21], col[22], col[23], col[24] = omega_m, v_m, slip_measured, accel_m, torque_m, s_d_rate
+    col[25], col[26], col[27], col[28], col[29], col[30] = e_w, e_v, e_s, e_r, s_d, sup_state
+    return t_z
+
+
+@_njit
 def closed_loop(k0, k1, block, ps, pv, base, friction, resistance, rc_t, rc_mu, rc_smax, rc_kappa, n_sub, h,
                 rng, rng2, sp, ss, dl_t, dl_v, est_kind, ep, es, law_kind, tracking, loop, lp, ls,
                 uses_accel, sup_state, stop_below, prof_t, prof_s, dt, law_r):
-    """Control steps k0 .. k1-1 of run_closed_loop (its loop body, in its order). Returns
-    (the step it stopped before, 0) or (k, 1) when the law gave a non-finite command at k."""
-    nan = math.nan
+    """Control steps k0 .. k1-1 of run_closed_loop on the EP07 bogie (its loop body, in its order).
+    Returns (the step it stopped before, 0) or (k, 1) when the law gave a non-finite command at k."""
     sample = np.empty(6)
     rhs_out = np.empty(4)
+    truth = np.empty(9)
     work = np.empty((5, 4))
     x = ps[:4]  # the plant state, a view
     decay = math.exp(-(lp[L_BETA] if loop == 3 else lp[L_BD]) * dt)
@@ -602,10 +647,10 @@ def closed_loop(k0, k1, block, ps, pv, base, friction, resistance, rc_t, rc_mu, 
         # plant.measure(): the acceleration with the command and curve of the last period
         _set_curve(pv, base, rc_mu, rc_smax, rc_kappa, int(ps[P_CURVE]))
         _ep07_rhs(t, x, ps[P_CMD], pv, friction, resistance, rhs_out)
-        omega_m, v_m, accel_m = _measure(rng, rng2, sp, ss, dl_t, dl_v, t, ps[0], ps[1], rhs_out[1])
-        torque_m = ps[2]
+        omega_m, v_m, accel_m = _measure(rng, rng2, sp, ss, dl_t, dl_v, t, x[0], x[1], rhs_out[1])
+        torque_m = x[2]
         # plant.truth()
-        omega, v = ps[0], ps[1]
+        omega, v = x[0], x[1]
         sreg = pv[E_SREG]
         den = v if abs(v) >= sreg else math.copysign(sreg, v)
         s_true = (omega * pv[E_R] - v) / den
@@ -615,38 +660,11 @@ def closed_loop(k0, k1, block, ps, pv, base, friction, resistance, rc_t, rc_mu, 
         normal = pv[E_N0] * (1.0 + pv[E_OSC] * math.sin(2.0 * math.pi * pv[E_FN] * t))
         if stop_below == stop_below and abs(v) < stop_below:
             return k, 0
-        # the slip profile
-        s_d, s_d_rate = prof_s[0], 0.0
-        if t > prof_t[0]:
-            s_d = prof_s[prof_s.shape[0] - 1]
-            for i in range(prof_t.shape[0] - 1):
-                if t < prof_t[i + 1]:
-                    s_d_rate = (prof_s[i + 1] - prof_s[i]) / (prof_t[i + 1] - prof_t[i])
-                    s_d = prof_s[i] + s_d_rate * (t - prof_t[i])
-                    break
-        if est_kind > 0:
-            _est_step(est_kind == 1, ep, es, omega_m, v_m, accel_m, torque_m, dt)
-            w_in, v_in, a_in = es[X_OMEGA], es[X_V], es[X_ACC]
-            e_w, e_v, e_s, e_r = es[X_OMEGA], es[X_V], es[X_SLIP], es[X_SRATE]
-        else:
-            w_in, v_in, a_in = omega_m, v_m, accel_m if uses_accel else 0.0
-            e_w = e_v = e_s = e_r = nan
-        t_z = _law_step(adaptive, tracking, loop, lp, ls, w_in, v_in, torque_m, s_d, dt, a_in, s_d_rate,
-                        sample, decay)
-        if adaptive:
-            fs = ls[S_Y] if loop != 0 else nan
-            c_mu, c_f1, c_f2, a_1, a_2 = ls[S_TH0], ls[S_TH1], ls[S_TH2], ls[S_A0], ls[S_A1]
-        else:
-            fs = c_mu = c_f1 = c_f2 = a_1 = a_2 = nan
-        slip_measured = (omega_m * law_r - v_m) / v_m if v_m != 0.0 else nan
-        col = block[:, k]
-        col[0], col[1], col[2], col[3], col[4], col[5], col[6] = t, s_true, s_d, v, omega, t_z, ps[2]
-        col[7], col[8], col[9] = ls[S_TND], fs, mu * normal
-        col[10], col[11], col[12] = pv[E_MU] * factor * normal, normal, ps[3]
-        col[13], col[14], col[15], col[16], col[17] = c_mu, c_f1, c_f2, a_1, a_2
-        col[18] = 1.0 if ls[S_STATUS] == _TRACK or ls[S_STATUS] == _SAT else 0.0
-        col[19], col[20], col[21], col[22], col[23], col[24] = omega_m, v_m, slip_measured, accel_m, torque_m, s_d_rate
-        col[25], col[26], col[27], col[28], col[29], col[30] = e_w, e_v, e_s, e_r, s_d, sup_state
+        truth[0], truth[1], truth[2], truth[3], truth[4] = t, s_true, v, omega, x[2]
+        truth[5], truth[6], truth[7], truth[8] = mu * normal, pv[E_MU] * factor * normal, normal, x[3]
+        s_d, s_d_rate = _profile(prof_t, prof_s, t)
+        t_z = _control(block[:, k], truth, omega_m, v_m, accel_m, torque_m, s_d, s_d_rate, dt, est_kind, ep, es,
+                       adaptive, tracking, loop, lp, ls, uses_accel, sup_state, law_r, sample, decay)
         # plant.step(t_z, dt)
         if not math.isfinite(t_z):
             return k, 1
@@ -654,10 +672,62 @@ def closed_loop(k0, k1, block, ps, pv, base, friction, resistance, rc_t, rc_mu, 
         idx = _curve_index(rc_t, t)
         ps[P_CURVE] = idx
         if pv[E_LAG] == 0.0:
-            ps[2] = pv[E_GAIN] * t_z
+            x[2] = pv[E_GAIN] * t_z
         _set_curve(pv, base, rc_mu, rc_smax, rc_kappa, idx)
         ep07_rk4_into(t, x, t_z, h, n_sub, pv, friction, resistance, work)
         ps[P_T] = t + dt
+    return k1, 0
+
+
+@_njit
+def rig_closed_loop(k0, k1, block, ps, pv, quantum, current_noise, n_sub, h, rng, est_kind, ep, es, law_kind,
+                    tracking, loop, lp, ls, uses_accel, sup_state, stop_below, prof_t, prof_s, dt, law_r):
+    """As closed_loop, on the PMSM rig (PMSMRig.measure/truth/step; ps = x[0..6], t, command, i_d, i_q
+    measured last)."""
+    sample = np.empty(6)
+    rhs_out = np.empty(7)
+    truth = np.empty(9)
+    work = np.empty((5, 7))
+    x = ps[:7]
+    t_i, c_i = 7, 8
+    decay = math.exp(-(lp[L_BETA] if loop == 3 else lp[L_BD]) * dt)
+    adaptive = law_kind == 1
+    r1, r2 = pv[RP_R1], pv[RP_R2]
+    for k in range(k0, k1):
+        t = ps[t_i]
+        # PMSMRig.measure()
+        omega_1 = quantum * round(x[0] / quantum) if quantum > 0.0 else x[0]
+        omega_2 = quantum * round(x[1] / quantum) if quantum > 0.0 else x[1]
+        _rig_rhs(t, x, ps[c_i], pv, rhs_out)
+        accel_m = rhs_out[1] * r2
+        i_d, i_q = x[2], x[3]
+        if current_noise > 0.0:
+            i_d += current_noise * rng.standard_normal()
+            i_q += current_noise * rng.standard_normal()
+        ps[9], ps[10] = i_d, i_q
+        pp, psi, l_d, l_q = pv[RP_PP], pv[RP_PSI], pv[RP_LD], pv[RP_LQ]
+        torque_m = 1.5 * pp * (psi * i_q + (l_d - l_q) * i_d * i_q)
+        omega_m, v_m = omega_1, omega_2 * r2
+        # PMSMRig.truth()
+        v = x[1] * r2
+        sreg = pv[RP_SREG]
+        den = v if abs(v) >= sreg else math.copysign(sreg, v)
+        s_true = (x[0] * r1 - v) / den
+        normal = pv[RP_N] * (1.0 + pv[RP_OSC] * math.sin(2.0 * math.pi * pv[RP_FN] * t))
+        mu = _mu59(pv[RP_MU], pv[RP_SMAX], pv[RP_KAPPA], s_true)
+        if stop_below == stop_below and abs(v) < stop_below:
+            return k, 0
+        truth[0], truth[1], truth[2], truth[3] = t, s_true, v, x[0]
+        truth[4] = 1.5 * pp * (psi * x[3] + (l_d - l_q) * x[2] * x[3])
+        truth[5], truth[6], truth[7], truth[8] = mu * normal, pv[RP_MU] * normal, normal, x[6]
+        s_d, s_d_rate = _profile(prof_t, prof_s, t)
+        t_z = _control(block[:, k], truth, omega_m, v_m, accel_m, torque_m, s_d, s_d_rate, dt, est_kind, ep, es,
+                       adaptive, tracking, loop, lp, ls, uses_accel, sup_state, law_r, sample, decay)
+        if not math.isfinite(t_z):
+            return k, 1
+        ps[c_i] = t_z
+        rig_rk4_into(t, x, t_z, h, n_sub, pv, work)
+        ps[t_i] = t + dt
     return k1, 0
 
 
@@ -675,15 +745,17 @@ def coverage(plant, law, estimator=None, supervisor=None) -> str | None:
     from railslip_control.models.adhesion import AdhesionCurve59
     from railslip_control.supervision.readhesion import ReadhesionSupervisor
     from railslip_sim.plants.ep07_bogie import EP07Bogie
+    from railslip_sim.plants.pmsm_rig import PMSMRig
 
     if not compiled.enabled():
         return compiled.REASON if not compiled.AVAILABLE else "RAILSLIP_COMPILED=0"
-    if type(plant) is not EP07Bogie:
-        return f"plant {type(plant).__name__} (the kernel has the EP07 bogie)"
+    if type(plant) not in (EP07Bogie, PMSMRig):
+        return f"plant {type(plant).__name__} (the kernel has the EP07 bogie and the PMSM rig)"
     if plant.use_compiled is False or plant.integrator != "rk4":
         return "the plant is set to integrate in pure Python"
-    if plant._pack() is None or not all(type(c.curve) is AdhesionCurve59 for c in plant.params.rail_changes):
-        return "plant tables or adhesion curves of a kind the kernel does not know"
+    if plant._pack() is None or not all(type(c.curve) is AdhesionCurve59
+                                        for c in getattr(plant.params, "rail_changes", ())):
+        return "plant tables, adhesion curves or a speed dependence of a kind the kernel does not know"
     if type(law) not in (*theorems.ADAPTIVE_LAWS.values(), SlipPI):
         name = getattr(law, "name", type(law).__name__)
         return f"law {name} (the kernel has Theorems 1-6, the torque-input variants and pi_slip)"
@@ -828,11 +900,30 @@ def _sensor_back(chain, ss, dl_t, dl_v) -> None:
 def run_kernel(plant, law, scenario, block, estimator=None, supervisor=None, progress=None) -> int:
     """The loop of ``run_closed_loop`` compiled, writing ``block`` (TRACE_FIELDS x steps); returns
     the number of steps run. The caller checked :func:`coverage`."""
+    from railslip_sim.plants.pmsm_rig import PMSMRig
     from railslip_sim.plants.protocol import substeps
 
     dt = scenario.control_period_s
     n = block.shape[1]
     p = plant.params
+    n_sub, h = substeps(dt, p.plant_step_s)
+    est_kind, ep, es = _est_arrays(estimator)
+    law_kind, tracking, loop, lp, ls = _law_arrays(law)
+    sup_state = supervisor.state_code if supervisor is not None else math.nan
+    stop = math.nan if scenario.stop_below_m_s is None else float(scenario.stop_below_m_s)
+    prof = scenario.slip_profile.points
+    prof_t = np.array([t for t, _ in prof], dtype=np.float64)
+    prof_s = np.array([s for _, s in prof], dtype=np.float64)
+    common = (est_kind, ep, es, law_kind, tracking, loop, lp, ls, law.uses_acceleration, sup_state, stop, prof_t,
+              prof_s, dt, law.model.wheel_radius_m)
+    if type(plant) is PMSMRig:
+        ps = np.array([*plant.x, plant.t_s, plant.command_nm, *plant.last_currents], dtype=np.float64)
+        args = (ps, plant._pack(), float(p.speed_quantum_rad_s), float(p.current_noise_a), n_sub, h, plant.rng)
+        k, err = _chunks(rig_closed_loop, block, args, common, progress)
+        plant.x = [float(x) for x in ps[:7]]
+        plant.t_s, plant.command_nm = float(ps[7]), float(ps[8])
+        plant.last_currents = (float(ps[9]), float(ps[10]))
+        return _finish(plant, law, estimator, ls, es, block, k, err)
     packed = plant._pack()
     pv = packed[0].copy()
     base = np.array([p.adhesion.mu_max, p.adhesion.s_max, p.adhesion.kappa])
@@ -843,34 +934,34 @@ def run_kernel(plant, law, scenario, block, estimator=None, supervisor=None, pro
     idx = -1 if curve is p.adhesion or not any(c.curve is curve for c in changes) else \
         max(i for i, c in enumerate(changes) if c.curve is curve)
     ps = np.array([*plant.x, plant.t_s, plant.command_nm, idx], dtype=np.float64)
-    n_sub, h = substeps(dt, p.plant_step_s)
     chain = plant.sensor_chain
     sp, ss, dl_t, dl_v = _sensor_arrays(chain, n)
-    est_kind, ep, es = _est_arrays(estimator)
-    law_kind, tracking, loop, lp, ls = _law_arrays(law)
-    sup_state = supervisor.state_code if supervisor is not None else math.nan
-    stop = scenario.stop_below_m_s
-    prof = scenario.slip_profile.points
-    prof_t = np.array([t for t, _ in prof], dtype=np.float64)
-    prof_s = np.array([s for _, s in prof], dtype=np.float64)
+    args = (ps, pv, base, packed[1], packed[2], *rc, n_sub, h, plant.rng, chain.outlier_rng, sp, ss, dl_t, dl_v)
+    k, err = _chunks(closed_loop, block, args, common, progress)
+    plant.x = [float(x) for x in ps[:4]]
+    plant.t_s, plant.command_nm = float(ps[P_T]), float(ps[P_CMD])
+    plant._curve = p.adhesion if int(ps[P_CURVE]) < 0 else changes[int(ps[P_CURVE])].curve
+    _sensor_back(chain, ss, dl_t, dl_v)
+    return _finish(plant, law, estimator, ls, es, block, k, err)
+
+
+def _chunks(loop_fn, block, args, common, progress):
+    """Run the kernel over all steps, in 20 chunks when there is a progress callback."""
+    n = block.shape[1]
     chunk = n if progress is None else max(1, n // 20)
-    k = err = 0
-    k0 = 0
+    k = err = k0 = 0
     while k0 < n:
         k1 = min(n, k0 + chunk)
-        k, err = closed_loop(k0, k1, block, ps, pv, base, packed[1], packed[2], *rc, n_sub, h, plant.rng,
-                             chain.outlier_rng, sp, ss, dl_t, dl_v, est_kind, ep, es, law_kind, tracking, loop, lp,
-                             ls, law.uses_acceleration, sup_state, math.nan if stop is None else float(stop),
-                             prof_t, prof_s, dt, law.model.wheel_radius_m)
+        k, err = loop_fn(k0, k1, block, *args, *common)
         if progress is not None:
             progress(k / n)
         if err or k < k1:
             break
         k0 = k1
-    plant.x = [float(x) for x in ps[:4]]
-    plant.t_s, plant.command_nm = float(ps[P_T]), float(ps[P_CMD])
-    plant._curve = p.adhesion if int(ps[P_CURVE]) < 0 else changes[int(ps[P_CURVE])].curve
-    _sensor_back(chain, ss, dl_t, dl_v)
+    return k, err
+
+
+def _finish(plant, law, estimator, ls, es, block, k, err) -> int:
     _est_back(estimator, es)
     _law_back(law, ls)
     if err:

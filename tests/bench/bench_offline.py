@@ -5,12 +5,14 @@ against a plain-float reference loop carried by this file, in the same run.
     .venv/bin/python tests/bench/bench_offline.py [--rounds 3]
 
 1. The Sec. 3 run (config/ep07_sec3.yaml, Theorem 3 of config/ep07_theorem3.yaml, 1 kHz law, RK4
-   plant at 0.1 ms, 5 s): simulated seconds per second, with the compiled plants
-   (railslip_sim.plants.compiled) and with the pure Python (``use_compiled = False``), and the
-   plain-float reference: the same plant written out here as one loop of floats (inline RK4, the
-   look-up tables and eq. (59) inline, no objects, traces appended to lists), driving the same
-   Theorem 3 object. The reference is checked to give the project's slip trace to 1e-9, so the
-   three do the same arithmetic. Targets: project >= 100 x real time, >= 3 x the reference.
+   plant at 0.1 ms, 5 s): simulated seconds per second, with the compiled closed-loop kernel
+   (railslip_sim.scenarios.kernel: what run_closed_loop runs by default; also with the shipped
+   Kalman stage), the readable loop with the compiled plants (railslip_sim.plants.compiled) and
+   with the pure Python (``use_compiled = False``), and the plain-float reference: the same plant
+   written out here as one loop of floats (inline RK4, the look-up tables and eq. (59) inline, no
+   objects, traces appended to lists), driving the same Theorem 3 object. Each is checked to give
+   the kernel's slip and torque traces to 1e-9, so they do the same arithmetic. Targets: project
+   >= 100 x real time, >= 3 x the reference.
 2. Theorem 3's step against the PI step, each on its own closed loop, in lockstep
    (bench_control_step.lockstep). Target <= 2 x.
 3. The PMSM rig (config/rig_lab_stand.yaml, Theorem 3 of config/rig_theorem3.yaml, 50 us law, RK4
@@ -38,7 +40,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from bench_control_step import lockstep  # noqa: E402
 
-from railslip_control.runtime.parameters import load_params_file, make_law  # noqa: E402
+from railslip_control.runtime.parameters import load_params_file, make_estimator, make_law, make_supervisor  # noqa: E402
 from railslip_sim.plants import compiled  # noqa: E402
 from railslip_sim.plants.sensors import SensorChain  # noqa: E402
 from railslip_sim.scenarios.loader import load_scenario  # noqa: E402
@@ -53,12 +55,17 @@ def timed(fn):
     return out, time.perf_counter() - w0, time.process_time() - c0
 
 
-def project_run(scenario_file: str, law_file: str, use_compiled: bool):
+def project_run(scenario_file: str, law_file: str, use_compiled: bool, kernel: bool | None = None,
+                pipeline: bool = False):
+    """One run of the project's runner; ``pipeline``: with the configured estimator and supervisor (the
+    shipped Theorem 3 file turns the Kalman stage on), else the law on the readings as the reference does."""
     cfg = load_scenario(CONFIG / scenario_file)
     plant = cfg.make_plant()
     plant.use_compiled = use_compiled
-    law = make_law(load_params_file(CONFIG / law_file))
-    return timed(lambda: run_closed_loop(plant, law, cfg.scenario))
+    values = load_params_file(CONFIG / law_file)
+    law = make_law(values)
+    est, sup = (make_estimator(values), make_supervisor(values)) if pipeline else (None, None)
+    return timed(lambda: run_closed_loop(plant, law, cfg.scenario, estimator=est, supervisor=sup, kernel=kernel))
 
 
 def reference_run():
@@ -150,14 +157,19 @@ def main() -> None:
     project_run("ep07_sec3.yaml", "ep07_theorem3.yaml", True)  # compile (or load the cache) first
     project_run("rig_lab_stand.yaml", "rig_theorem3.yaml", True)
     sim_s = load_scenario(CONFIG / "ep07_sec3.yaml").scenario.duration_s
-    res = {"compiled": [], "pure": [], "reference": []}
+    project_run("ep07_sec3.yaml", "ep07_theorem3.yaml", True, pipeline=True)
+    res = {"kernel": [], "kernel_pipeline": [], "compiled": [], "pure": [], "reference": []}
     for _ in range(args.rounds):
-        tr_c, *fast = project_run("ep07_sec3.yaml", "ep07_theorem3.yaml", True)
+        tr_k, *kern = project_run("ep07_sec3.yaml", "ep07_theorem3.yaml", True, kernel=True)
+        _, *kern_p = project_run("ep07_sec3.yaml", "ep07_theorem3.yaml", True, kernel=True, pipeline=True)
+        tr_c, *fast = project_run("ep07_sec3.yaml", "ep07_theorem3.yaml", True, kernel=False)
         tr_p, *pure = project_run("ep07_sec3.yaml", "ep07_theorem3.yaml", False)
         tr_r, *ref = reference_run()
-        for name, tr in (("pure", tr_p), ("reference", tr_r)):
+        for name, tr in (("readable loop", tr_c), ("pure", tr_p), ("reference", tr_r)):
             for key in ("slip", "torque_command_nm"):
-                np.testing.assert_allclose(tr[key], tr_c[key], rtol=1e-9, atol=1e-9, err_msg=f"{name} {key}")
+                np.testing.assert_allclose(tr[key], tr_k[key], rtol=1e-9, atol=1e-9, err_msg=f"{name} {key}")
+        res["kernel"].append(kern)
+        res["kernel_pipeline"].append(kern_p)
         res["compiled"].append(fast)
         res["pure"].append(pure)
         res["reference"].append(ref)
@@ -165,10 +177,12 @@ def main() -> None:
     ratio = {k: statistics.median(r[1] / c[1] for r, c in zip(res["reference"], v)) for k, v in res.items()}
     print(f"1. Sec. 3 run ({sim_s:g} s, Theorem 3), simulated s per s, median of {args.rounds} rounds:")
     print(f"  {'':<38}{'wall':>10}{'CPU':>11}  x reference (CPU)")
-    line("project, compiled plant", sim_s, *med["compiled"], f"{ratio['compiled']:.2f}")
-    line("project, pure Python plant", sim_s, *med["pure"], f"{ratio['pure']:.2f}")
+    line("project, compiled closed-loop kernel", sim_s, *med["kernel"], f"{ratio['kernel']:.2f}")
+    line("  the same + the shipped Kalman stage", sim_s, *med["kernel_pipeline"], f"{ratio['kernel_pipeline']:.2f}")
+    line("project, readable loop, compiled plant", sim_s, *med["compiled"], f"{ratio['compiled']:.2f}")
+    line("project, readable loop, pure Python", sim_s, *med["pure"], f"{ratio['pure']:.2f}")
     line("plain-float reference loop", sim_s, *med["reference"], "1.00")
-    print("  (all three give the same slip and torque traces to 1e-9, checked above)")
+    print("  (all but the Kalman line give the same slip and torque traces to 1e-9, checked above)")
     law_ns, pi_ns, st = lockstep("theorem3", "ep07_sec3.yaml")
     print(f"2. Theorem 3 step {law_ns / 1e3:.2f} us, PI step {pi_ns / 1e3:.2f} us on their own loops: "
           f"{law_ns / pi_ns:.2f} x PI ({st.get('tracking', 0)} tracking, {st.get('saturated', 0)} saturated steps)")

@@ -62,8 +62,11 @@ def assert_same_state(objs_k, objs_r):
     np.testing.assert_allclose(pk.x, pr.x, rtol=1e-9)
     assert (pk.t_s, pk.command_nm) == pytest.approx((pr.t_s, pr.command_nm), rel=1e-9)
     assert pk.rng.random() == pr.rng.random()  # the noise generator advanced alike
-    np.testing.assert_allclose(np.reshape(pk.sensor_chain.delay_line, (-1, 2)),
-                               np.reshape(pr.sensor_chain.delay_line, (-1, 2)), rtol=1e-12)
+    if hasattr(pk, "sensor_chain"):
+        np.testing.assert_allclose(np.reshape(pk.sensor_chain.delay_line, (-1, 2)),
+                                   np.reshape(pr.sensor_chain.delay_line, (-1, 2)), rtol=1e-12)
+    else:
+        assert pk.last_currents == pytest.approx(pr.last_currents, rel=1e-12)
     a, b = law_state(lk), law_state(lr)
     assert a.keys() == b.keys()
     for k in a:
@@ -88,6 +91,8 @@ def configured(scenario_file, law_file, duration_s):
     ("ep07_sec3.yaml", "ep07_theorem6.yaml", 1.0),
     ("ep07_dry_to_wet.yaml", "ep07_theorem3.yaml", 1.5),
     ("ep07_sec3_braking.yaml", "ep07_theorem3.yaml", 1.0),
+    ("rig_lab_stand.yaml", "rig_theorem3.yaml", 0.1),  # the PMSM rig: 2 000 steps of 50 us
+    ("rig_past_peak.yaml", "rig_theorem6.yaml", 0.1),
 ])
 def test_kernel_gives_the_readable_traces_of_the_shipped_pipelines(scenario_file, law_file, duration_s):
     make, scenario = configured(scenario_file, law_file, duration_s)
