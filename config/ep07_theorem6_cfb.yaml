@@ -2,13 +2,14 @@
 # compensated tracking errors; railslip_control/laws/saturation_aware.py) with the re-adhesion
 # supervisor on (railslip_control/supervision/readhesion.py; it glides the reference down from the slip's
 # peak after a trip and hands back through the peak seeker). Beyond the paper: docs/adhesion_loss.md.
-# The gains are those of ep07_theorem6.yaml (tau = 0.3 s drive, tau_0 = 0.2 s).
+# Gains: ep07_controller.yaml's (tau = 0.3 s drive, tau_0 = 0.2 s, no estimator) with Gamma (0.3, 0.02, 0.02):
+# with Gamma(c_mu) 0.2 the Sec. 3 run had RMS 0.00053, with 0.3 it has 0.00038 (target 0.0005).
 /**:
   ros__parameters:
     base_params_file: ep07_controller.yaml
     law: theorem6_cfb
     gains:
-      gamma: [0.2, 0.02, 0.02]
+      gamma: [0.3, 0.02, 0.02]
       adaptation_reference_speed_m_s: 0.0
       filter_rate_margin: 0.7
     supervisor: {enabled: true, glide_rate_1_s: 10.0, hold_s: 0.1, hand_back: peak_seeking}

@@ -104,12 +104,14 @@ class _Scheduled:
     to the exact plant model of the new rail (curve, friction, resistance, tau, gamma); with
     ``bang_bang`` it commands -sign(s_d) T_max from the first period on a worse rail until the
     slip has risen past s_d and is back at it: the lowest peak slip any drive with this torque
-    limit and lag can reach (the bound row)."""
+    limit and lag can reach (the bound row). The rail is read at the plant's own clock
+    (``plant.t_s``, as the plant takes it for the period), so the cut starts in the first period
+    on the new rail, not one before it (k dt is 2.5 where the plant's summed clock is still
+    2.4999999999998 and keeps the old rail for that period)."""
 
-    def __init__(self, law, plant_params, dt_s: float, bang_bang: bool) -> None:
-        self.law, self.p, self.dt_s, self.bang_bang = law, plant_params, dt_s, bang_bang
-        self.k = 0
-        self._curve = plant_params.curve_at(0.0)
+    def __init__(self, law, plant, dt_s: float, bang_bang: bool) -> None:
+        self.law, self.plant, self.p, self.dt_s, self.bang_bang = law, plant, plant.params, dt_s, bang_bang
+        self._curve = plant.params.curve_at(0.0)
         self._banging = False
         self._retune(self._curve)
 
@@ -125,9 +127,7 @@ class _Scheduled:
         law.retune(model, gains, law.limits)
 
     def step(self, omega_rad_s, v_m_s, torque_nm, s_d, dt_s, accel_m_s2=0.0, s_d_rate_1_s=0.0):
-        t = self.k * self.dt_s
-        self.k += 1
-        curve = self.p.curve_at(t)
+        curve = self.p.curve_at(self.plant.t_s)
         if curve != self._curve:
             if self.bang_bang and curve.mu_max < self._curve.mu_max:
                 self._banging, self._past = True, False
@@ -247,14 +247,16 @@ def run_row(name: str, scenario, config_dir):
                                supervisor=_OracleReference(plant)), cfg
     if name in REFERENCES:
         values = {**load_params_file(config_dir / "ep07_theorem3_cfb.yaml"), "supervisor.enabled": False}
-        law = _Scheduled(make_law(values), cfg.plant, cfg.scenario.control_period_s, name == "bang_bang_bound")
+        plant = cfg.make_plant()
+        law = _Scheduled(make_law(values), plant, cfg.scenario.control_period_s, name == "bang_bang_bound")
     else:
         law_name, _, mode = name.partition("+")  # "<law>+peak_seeking": s_d_mode peak_seeking
         values = load_params_file(config_dir / f"ep07_{law_name}.yaml")
         if mode:
             values["s_d_mode"] = mode
         law = make_law(values)
-    return run_closed_loop(cfg.make_plant(), law, cfg.scenario, estimator=make_estimator(values),
+        plant = cfg.make_plant()
+    return run_closed_loop(plant, law, cfg.scenario, estimator=make_estimator(values),
                            supervisor=None if name in REFERENCES else make_supervisor(values)), cfg
 
 

@@ -45,8 +45,10 @@ def test_after_a_drop_the_saturation_aware_law_with_the_supervisor_leaves_the_re
     assert np.min(aware["slip"][aware["t_s"] > 2.5]) > -0.05  # no overshoot into braking slip
 
 
-def test_the_saturation_aware_law_keeps_the_sec3_run():
-    traces, supervisor = _run("theorem3_cfb", CONFIG / "ep07_sec3.yaml")
+@pytest.mark.parametrize("law", ["theorem3_cfb", "theorem6_cfb"])
+def test_the_saturation_aware_law_keeps_the_sec3_run(law):
+    """RMS <= 0.0005 and >= 99.9 % utilisation, no trip (theorem6_cfb with Gamma(c_mu) 0.2: 0.00053)."""
+    traces, supervisor = _run(law, CONFIG / "ep07_sec3.yaml")
     after = traces["t_s"] >= 0.5
     e = traces["slip"][after] - traces["s_d"][after]
     assert np.sqrt(np.mean(e * e)) <= 0.0005
@@ -75,16 +77,25 @@ def test_the_supervisor_does_not_trip_on_noise():
 
 def test_the_bang_bang_bound_is_below_every_law_and_the_fast_drive_configs_are_drive_matched():
     """The bound row (cut at -T_max from the first period on the new rail, same lag) has the lowest
-    peak slip; the fast-drive configs differ from the shipped ones only in tau_0 = 0.033 s."""
+    peak slip; on the tau = 0.05 s drive the drive-matched theorem3_cfb comes within 1.1 x of it
+    (1.09: it cuts at -T_max from the first sample whose slip shows the drop, one period after the
+    bound; with filter_rate_margin 0.7 it was 1.11). The fast-drive configs differ from the shipped
+    ones only in tau_0 = 0.033 s and, for the _cfb laws, filter_rate_margin 1.0."""
     from railslip_sim.evaluation.adhesion_loss import peak_slip, run_row
 
     bound, _ = run_row("bang_bang_bound", LOSS / "drop_020_kept.yaml", CONFIG)
     law, _ = run_row("theorem3_cfb", LOSS / "drop_020_kept.yaml", CONFIG)
-    assert 0.7 < peak_slip(bound, 2.5) < peak_slip(law, 2.5) < 1.2 * peak_slip(bound, 2.5)
+    assert 0.7 < peak_slip(bound, 2.5) < peak_slip(law, 2.5) < 1.1 * peak_slip(bound, 2.5)
+    bound, _ = run_row("bang_bang_bound", LOSS / "drop_020_kept_fast_drive.yaml", CONFIG)
+    law, _ = run_row("theorem3_cfb", LOSS / "drop_020_kept_fast_drive.yaml", CONFIG)
+    assert peak_slip(bound, 2.5) < peak_slip(law, 2.5) <= 1.1 * peak_slip(bound, 2.5)
+    assert settling_time(law, 2.5, reference="reference_slip") <= 0.15
     for name in ("theorem3", "theorem6", "theorem3_cfb", "theorem6_cfb"):
         fast = load_params_file(CONFIG / "fast_drive" / f"ep07_{name}.yaml")
         slow = load_params_file(CONFIG / f"ep07_{name}.yaml")
-        assert fast["gains.tau0_s"] == 0.033 and {k for k in fast if fast[k] != slow[k]} == {"gains.tau0_s"}
+        assert fast["gains.tau0_s"] == 0.033
+        drive_matched = {"gains.tau0_s", "gains.filter_rate_margin"} if name.endswith("_cfb") else {"gains.tau0_s"}
+        assert {k for k in fast if fast[k] != slow[k]} == drive_matched
 
 
 def test_peak_seeking_finds_the_moved_peak_within_two_seconds():
