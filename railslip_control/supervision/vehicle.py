@@ -8,17 +8,21 @@ axle's slip law, written as pure pieces with explicit state and a plain ``dt_s``
    (:class:`~railslip_control.supervision.readhesion.ReadhesionSupervisor`) on each axle's slip
    and slip rate. A trip is the event the other pieces act on; whether the supervisor also
    shapes the law's reference is its own ``enabled`` setting.
-2. **Fast cut** (:class:`FastCut`, per axle): on a trip the command goes to -sign(s_d) T_max at
+2. **Fast cut** (:class:`FastCut`, per axle): on a trip (the supervisor's, or its own: the slip
+   growing faster than ``trip_rate_1_s`` for ``persistence_s``, which comes long before the slip
+   is past the reference when the axle ran below it at part demand) the command goes to -sign(s_d) T_max at
    once (through the demand rule's cap, :mod:`railslip_control.laws.demand`) until the wheel
-   decelerates against the vehicle (slip rate below ``-release_rate_1_s`` signed by s_d, or the
-   slip back at the reference); then the cap is set to the torque T_N reached and rises at
+   decelerates against the vehicle (slip rate below ``-release_rate_1_s`` signed by s_d, or no
+   slip left in the direction of s_d); then the cap is set to the torque T_N reached and rises at
    ``release_rate_nm_s``, so the law takes over through min(T_law, cap) without a jump of the
    applied torque. The realisable counterpart of the bang-bang bound (issue 14), which cuts from
    the first period on the bad rail: the fast cut starts when the detection trips.
 3. **Coordinator** (:class:`AxleCoordinator`): the trailing axles learn from the leading ones.
    When axle i trips at odometer position x_1 (axle 1's position, integrated from the vehicle
    velocity), the spot is at track position p = x_1 - d_i (d_i: how far axle i runs behind axle
-   1). Axle j > i reaches p after t_go,j = (p - (x_1 - d_j)) / v. From t_go,j <= ``lead_s`` on it
+   1), provided axle i had held its slip within ``steady_band`` of its reference for ``steady_s``
+   up to its latest departure from that band before the trip (a trip out of a transient, e.g. every axle at once at a start under full
+   demand, is no news of the rail). Axle j > i reaches p after t_go,j = (p - (x_1 - d_j)) / v. From t_go,j <= ``lead_s`` on it
    is told to arrive with at most the target torque T_a,j = ``arrive_fraction`` x |T_N,j| (latched
    when the warning starts), with the closed-form command of a first-order drive of lag τ
    (``drive_lag_s``, the controller's nominal τ_0), recomputed every period from the measured T_N::
@@ -62,10 +66,12 @@ class CoordinatorSettings:
     hold_m: float = 1.0
     release_rate_nm_s: float = 100_000.0
     merge_m: float = 5.0  # a report within this of a known spot is the same spot
+    steady_s: float = 0.3  # a trip is news of the rail only after the axle held |s - s_ref| < steady_band this long
+    steady_band: float = 0.02
 
     def __post_init__(self) -> None:
         check_positive(self, ("lead_s", "arrive_fraction", "drive_lag_s", "release_rate_nm_s"))
-        check_positive(self, ("hold_m", "merge_m"), allow_zero=True)
+        check_positive(self, ("hold_m", "merge_m", "steady_s", "steady_band"), allow_zero=True)
         if self.arrive_fraction > 1.0:
             raise ValueError("CoordinatorSettings.arrive_fraction must be <= 1")
 
@@ -155,11 +161,14 @@ class AxleCoordinator:
 class FastCutSettings:
     """See the module docstring, item 2."""
 
+    trip_rate_1_s: float = 2.0  # the slip grows faster than this (signed by s_d) ...
+    persistence_s: float = 0.003  # ... for this long on end: cut (besides the supervisor's trips)
     release_rate_1_s: float = 0.5  # the wheel decelerates against the vehicle faster than this: stop cutting
     release_rate_nm_s: float = 200_000.0  # then the cap rises at this rate from the T_N reached
 
     def __post_init__(self) -> None:
-        check_positive(self, ("release_rate_1_s", "release_rate_nm_s"))
+        check_positive(self, ("trip_rate_1_s", "release_rate_1_s", "release_rate_nm_s"))
+        check_positive(self, ("persistence_s",), allow_zero=True)
 
 
 class FastCut:
@@ -173,6 +182,7 @@ class FastCut:
         self.cutting = False
         self.cuts = 0
         self._cap = math.inf
+        self._suspect_s = 0.0
 
     def trip(self) -> None:
         if not self.cutting:
@@ -182,8 +192,15 @@ class FastCut:
     def step(self, s: float, s_rate_1_s: float, s_ref: float, torque_nm: float, dt_s: float) -> float:
         """``s``, ``s_rate_1_s``, ``s_ref`` signed as s_d is, ``torque_nm`` the measured T_N."""
         sign = 1.0 if s_ref >= 0.0 else -1.0
+        st = self.settings
+        if math.isfinite(s_rate_1_s) and sign * s_rate_1_s > st.trip_rate_1_s:
+            self._suspect_s += dt_s
+            if self._suspect_s >= st.persistence_s - 1e-12:
+                self.trip()
+        else:
+            self._suspect_s = 0.0
         if self.cutting:
-            done = sign * s_rate_1_s < -self.settings.release_rate_1_s or sign * (s - s_ref) <= 0.0
+            done = sign * s_rate_1_s < -st.release_rate_1_s or sign * s <= 0.0
             if not done:
                 return -self.torque_max_nm
             self.cutting = False
@@ -226,6 +243,12 @@ class VehicleSettings:
     fast_cut: FastCutSettings | None = None
     coordinator: CoordinatorSettings | None = None
     redistribute: bool = False
+    slip_scale: tuple[float, ...] | None = None  # s_d,i = slip_scale[i] s_d (None: all 1)
+
+    def __post_init__(self) -> None:
+        if self.slip_scale is not None:
+            object.__setattr__(self, "slip_scale", tuple(float(x) for x in self.slip_scale))
+            check_positive(self, ("slip_scale",))
 
 
 class VehicleController:
@@ -262,6 +285,9 @@ class VehicleController:
         self.demands_nm = [0.0] * n
         self.references = [math.nan] * n
         self.trips = [0] * n
+        self.reports = [0] * n
+        self._steady = [0.0] * n
+        self._held = [0.0] * n
 
     def step(self, omegas_rad_s, v_m_s: float, torques_nm, demand_nm, s_d: float, dt_s: float,
              accel_m_s2: float = 0.0) -> list[float]:
@@ -277,21 +303,33 @@ class VehicleController:
         r = self.wheel_radius_m
         v_min = self.laws[0].limits.v_min_m_s
         out = []
+        scale = self.settings.slip_scale
+        if scale is not None and len(scale) != n:
+            raise ValueError(f"VehicleSettings.slip_scale: need {n} values, got {len(scale)}")
         for i, law in enumerate(self.laws):
-            s_ref = s_d
+            s_d_i = s_d * scale[i] if scale is not None else s_d
+            s_ref = s_d_i
             if self.supervisors is not None:
                 s = (omegas_rad_s[i] * r - v_m_s) / v_m_s if abs(v_m_s) > v_min else math.nan
                 rate = (s - self._slip_prev[i]) / dt_s if math.isfinite(self._slip_prev[i]) else 0.0
                 self._slip_prev[i] = s
                 sup = self.supervisors[i]
                 before = sup.trips
-                ref, _ = sup.step(s, rate, s_d, 0.0, dt_s)
+                ref, _ = sup.step(s, rate, s_d_i, 0.0, dt_s)
                 tripped = sup.trips > before
                 if self._shape:
                     s_ref = ref
+                cs = self.settings.coordinator
+                if cs is not None:  # how long the slip held the band up to its latest departure from it
+                    if abs(s - s_ref) < cs.steady_band:
+                        self._steady[i] += dt_s
+                        self._held[i] = self._steady[i]
+                    else:
+                        self._steady[i] = 0.0
                 if tripped:
                     self.trips[i] += 1
-                    if self.coordinator is not None:
+                    if cs is not None and self._held[i] >= cs.steady_s - 1e-12:
+                        self.reports[i] += 1
                         self.coordinator.report(i, self.x1_m)
                     if self.cuts is not None:
                         self.cuts[i].trip()

@@ -73,6 +73,7 @@ class FourAxleScenario:
 TRAIN = FourAxleParams(trailing_mass_kg=400_000.0, plant_step_s=2.5e-4)
 FULL_N = 400_000.0  # above the ~270 kN the dry rail gives: the slip law limits every axle
 PART_N = 130_000.0  # about half of the dry-rail limit: the demand is applied, no slip control
+WET_PART_N = 200_000.0  # 75 % of the dry-rail limit: on the wet patch axle 1 cannot apply its share
 
 SCENARIOS: dict[str, FourAxleScenario] = {
     "dry_full": FourAxleScenario("dry_full", 8.0, 10.0, ((0.0, FULL_N),), plant=TRAIN),
@@ -81,6 +82,13 @@ SCENARIOS: dict[str, FourAxleScenario] = {
     "part_demand": FourAxleScenario("part_demand", 6.0, 10.0, ((0.0, 0.0), (1.0, PART_N)), plant=TRAIN),
     "braking": FourAxleScenario("braking", 6.0, 20.0, ((0.0, -FULL_N),), s_d=-0.1, s0=-0.02,
                                 stop_below_m_s=3.0, plant=TRAIN),
+    # the patch at a demand the dry rail gives but the wet rail does not give axle 1: redistribution's case
+    "wet_patch_part": FourAxleScenario("wet_patch_part", 17.0, 15.0, ((0.0, WET_PART_N),),
+                                       plant=replace(TRAIN, wet_start_m=20.0, wet_length_m=200.0)),
+    # braking into the same patch (from 20 m/s; the wheels must never turn backwards: omega v >= 0)
+    "braking_wet_patch": FourAxleScenario("braking_wet_patch", 6.0, 20.0, ((0.0, -FULL_N),), s_d=-0.1, s0=-0.02,
+                                          stop_below_m_s=3.0,
+                                          plant=replace(TRAIN, wet_start_m=20.0, wet_length_m=200.0)),
     # the same patch on a fast drive (tau = 0.05 s) with the drive-matched tau_0 (docs/adhesion_loss.md)
     "wet_patch_fast_drive": FourAxleScenario(
         "wet_patch_fast_drive", 17.0, 15.0, ((0.0, FULL_N),),
@@ -99,6 +107,10 @@ VEHICLE_CONTROLS: dict[str, VehicleSettings | None] = {
     "supervisor+coordinator": VehicleSettings(supervisor=VEHICLE_SUPERVISOR, coordinator=CoordinatorSettings()),
     "coordinated": VehicleSettings(supervisor=VEHICLE_SUPERVISOR, fast_cut=FastCutSettings(),
                                    coordinator=CoordinatorSettings(), redistribute=True),
+    # the leading axle runs on the rising side (s_d,1 = 0.6 s_d): the margin its bound needs at tau = 0.3 s
+    "coordinated+lead_margin": VehicleSettings(supervisor=VEHICLE_SUPERVISOR, fast_cut=FastCutSettings(),
+                                               coordinator=CoordinatorSettings(), redistribute=True,
+                                               slip_scale=(0.6, 1.0, 1.0, 1.0)),
 }
 
 TRACE_AXLE_FIELDS = ("slip", "torque_nm", "torque_command_nm", "demand_nm", "law_nm", "limiting",
@@ -236,7 +248,11 @@ def figures(scenario: FourAxleScenario, traces, rules) -> dict[str, float]:
         "min_omega_r_over_v": float(np.nanmin(1.0 + traces["slip"])),
     }
     if scenario.plant.wet_length_m > 0.0:
-        out["te_ratio_wet"] = te_ratio(traces, wet_mask(traces, scenario.plant))
+        wet = wet_mask(traces, scenario.plant)
+        out["te_ratio_wet"] = te_ratio(traces, wet)
+        # the effort delivered against the effort asked for while any axle is on the patch
+        asked = np.abs(traces["demand_n"][wet]).sum()
+        out["effort_vs_demand_wet"] = float(np.abs(traces["tractive_effort_n"][wet]).sum() / asked) if asked else math.nan
     return out
 
 

@@ -361,3 +361,48 @@ def test_part_demand_is_untouched_by_the_vehicle_control():
     assert np.max(np.abs(cmd[nz] - dem[nz]) / dem[nz]) < 0.01
     assert not np.isfinite(traces["cap_nm"]).any() and not traces["limiting"].any()
     np.testing.assert_array_equal(traces["axle_demand_nm"], dem)
+
+
+def _vehicle_run(slip_of_t, steps, settings):
+    """Four scripted laws (their own command 60 kN m, above the demand) under VehicleController;
+    axle 1's slip follows ``slip_of_t``, the others hold 0.1. Returns the controller and the caps."""
+    laws = [scripted() for _ in range(4)]
+    for law in laws:
+        law.raw = 60_000.0
+    ctrl = V.VehicleController(laws, OFFSETS, settings, wheel_radius_m=0.625)
+    v, dt, caps = 15.0, 1e-3, []
+    for k in range(steps):
+        s1 = slip_of_t(k * dt)
+        omegas = [v * (1.0 + s) / 0.625 for s in (s1, 0.1, 0.1, 0.1)]
+        ctrl.step(omegas, v, [35_000.0] * 4, 40_000.0, 0.1, dt)
+        caps.append(list(ctrl.caps))
+    return ctrl, np.array(caps)
+
+
+def test_a_trip_after_steady_running_warns_the_trailing_axles_and_a_trip_out_of_a_transient_does_not():
+    cs = V.VehicleSettings(coordinator=V.CoordinatorSettings(steady_s=0.3))
+    # steady at s_d for 0.5 s, then the wheel spins up at 10/s: a trip, reported as a rail spot
+    edge = lambda t: 0.1 if t < 0.5 else 0.1 + 10.0 * (t - 0.5)  # noqa: E731
+    ctrl, caps = _vehicle_run(edge, 560, cs)
+    assert ctrl.trips[0] == 1 and ctrl.reports[0] == 1
+    (spot, who), = ctrl.coordinator.spots
+    assert who == 0 and 0.5 * 15.0 < spot < 0.56 * 15.0  # where axle 1 was when it tripped
+    assert np.isfinite(caps[-1, 1]) and not np.isfinite(caps[:, 0]).any()  # axle 2 warned, axle 1 never
+    # the same spin-up 0.1 s after a start far from s_d: a trip, but no news of the rail
+    start = lambda t: 0.02 + 10.0 * max(0.0, t - 0.1)  # noqa: E731
+    ctrl, caps = _vehicle_run(start, 200, cs)
+    assert ctrl.trips[0] == 1 and ctrl.reports[0] == 0 and not np.isfinite(caps).any()
+
+
+def test_the_fast_cut_keeps_the_leading_axle_at_part_demand_on_the_wet_edge():
+    """At 200 kN (part demand) axle 1 runs below s_d with the law window-bound; at the wet edge the
+    law alone reacts late and the axle is lost. The slip-rate cut reverses the torque within a few
+    ms of the spin-up."""
+    sc = replace(F.SCENARIOS["wet_patch_part"], duration_s=1.6)
+    plain, _ = F.run_four_axle(sc)
+    cut, _ = F.run_four_axle(sc, vehicle=F.VEHICLE_CONTROLS["supervisor+cut"])
+    assert np.max(np.abs(plain["slip"][:, 0])) > F.LOST_SLIP
+    assert np.max(np.abs(cut["slip"][:, 0])) < 0.35
+    # before the edge (t < 1.3 s) the demand is applied as given: the cut never acted there
+    early = cut["t_s"] < 1.3
+    np.testing.assert_array_equal(cut["torque_command_nm"][early], plain["torque_command_nm"][early])
