@@ -180,11 +180,14 @@ def node_key_matches(key: str, fqn: str) -> bool:
     return re.fullmatch(pattern, fqn) is not None
 
 
+_SAFE_LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
+
+
 def read_yaml(path: Path, what: str, error: type[ValueError] = ValueError) -> Any:
     """The document in a YAML file; an unreadable file or bad YAML raises ``error`` saying which
     (``cannot read <what> <path>: ...`` / ``<path> is not valid YAML: ...``), the cause chained."""
-    try:
-        return yaml.safe_load(Path(path).read_text())
+    try:  # libyaml's loader when PyYAML has it (a sweep reads its files once per case: ~5x faster)
+        return yaml.load(Path(path).read_text(), Loader=_SAFE_LOADER)
     except OSError as exc:
         raise error(f"cannot read {what} {path}: {exc.strerror}") from exc
     except yaml.YAMLError as exc:

@@ -48,6 +48,7 @@ import argparse
 import csv
 import itertools
 import math
+import os
 import shutil
 import sys
 import time
@@ -222,12 +223,30 @@ def configure(case: SweepCase):
             ctrl[name] = value
         if route in ("scenario", "both"):
             scen[name] = value
-    values = {**load_params_file(case.controller_file), **ctrl}
+    values = {**_read_once(load_params_file, case.controller_file), **ctrl}
     reasons = validate(values)
     if reasons:
         raise ValueError("; ".join(reasons))
-    base = load_scenario(case.scenario_file)
+    base = _read_once(load_scenario, case.scenario_file)
     return values, build_scenario({**base.values, **scen})
+
+
+_READ: dict = {}
+
+
+def _read_once(load, path: str):
+    """``load(path)``, parsed once per worker process while neither the file nor any file in the config
+    folder (where ``base_params_file`` names are looked up) changed: a sweep's cases share their files,
+    and parsing them again per case cost a third of a compiled run. The result is shared: callers
+    copy what they change."""
+    from railslip_control.paths import config_dir
+
+    st = os.stat(path)
+    folder = max((f.stat().st_mtime_ns for f in config_dir().glob("*.yaml")), default=0)
+    key = (load.__module__, load.__name__, str(path), st.st_mtime_ns, st.st_size, folder)
+    if key not in _READ:
+        _READ[key] = load(path)
+    return _READ[key]
 
 
 def run_sweep_case(case: SweepCase) -> dict[str, Any]:

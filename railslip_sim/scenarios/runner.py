@@ -112,7 +112,7 @@ def run_closed_loop(plant, law: SlipLaw, scenario: Scenario,
     dt = scenario.control_period_s
     n = int(round(scenario.duration_s / dt))
     # one preallocated block, a row per trace (contiguous), a column per control step: one write a step
-    block = np.full((len(TRACE_FIELDS), n), np.nan)
+    block = np.empty((len(TRACE_FIELDS), n))  # every step writes its whole column; the rest is cut off
     nan = math.nan
     uses_accel = law.uses_acceleration
     wheel_radius_m = law.model.wheel_radius_m  # the controller's R, to show the slip it would see
