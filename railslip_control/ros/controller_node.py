@@ -49,7 +49,13 @@ from railslip_control.runtime import parameters as P
 from railslip_control.runtime.core import ControllerCore
 from railslip_control.runtime.realtime import SchedulingError, apply_scheduling
 from railslip_msgs_py.contract import messages as C
-from railslip_msgs_py.ros.hot_path import NO_TYPE_DESCRIPTION_SERVICE, input_subscription, quiet_publisher
+from railslip_msgs_py.ros.hot_path import (
+    NO_TYPE_DESCRIPTION_SERVICE,
+    HotCallbackGroup,
+    HotLoop,
+    input_subscription,
+    quiet_publisher,
+)
 from railslip_msgs_py.ros.parameters import declare_table
 from railslip_msgs_py.ros.qos import command_qos, control_qos
 
@@ -96,7 +102,11 @@ class ControllerNode(LifecycleNode):
         self._last_statuses: list[str | None] = [None] * len(self.joints)
         self.create_service(SetBool, "~/enable", self.on_enable)
         self.add_on_set_parameters_callback(self.on_set_parameters)
-        self.create_timer(TICK_S, self.on_tick, clock=self._steady)
+        # the hot loop (main) calls on_tick itself between samples; the executor's timer otherwise
+        self.hot_loop = bool(self.values["hot_loop"])
+        self._input_group = HotCallbackGroup() if self.hot_loop else None
+        if not self.hot_loop:
+            self.create_timer(TICK_S, self.on_tick, clock=self._steady)
         self.create_timer(1.0, self.publish_diagnostics, clock=self._steady)
 
     # -- clocks -----------------------------------------------------------------------------------
@@ -127,7 +137,7 @@ class ControllerNode(LifecycleNode):
         if self.values["input_topics"] == "drive_state":
             self._drive_decoder = C.DriveStateDecoder()
             self._subscriptions_in.append(self.create_subscription(
-                JointState, C.DRIVE_STATE, self.on_drive_state, qos,
+                JointState, C.DRIVE_STATE, self.on_drive_state, qos, callback_group=self._input_group,
                 event_callbacks=input_subscription(self.get_logger(), C.DRIVE_STATE)))
         elif self.single:
             wheel = C.wheel_speed_effort_from_msg if self.core.torque_from_effort else C.wheel_speed_from_msg
@@ -150,7 +160,7 @@ class ControllerNode(LifecycleNode):
         self._resolved = {}  # topic -> its resolved name (namespace, remaps): whose publishers are counted
         for msg_type, topic, decode, per_joint in inputs:
             callback = self._input(topic, decode) if self.single else self._joints_input(topic, decode, per_joint)
-            sub = self.create_subscription(msg_type, topic, callback, qos,
+            sub = self.create_subscription(msg_type, topic, callback, qos, callback_group=self._input_group,
                                            event_callbacks=input_subscription(self.get_logger(), topic))
             self._subscriptions_in.append(sub)
             self._resolved[topic] = sub.topic_name
@@ -417,7 +427,10 @@ def main(args: list[str] | None = None) -> int:
                 node.trigger_activate()
         executor = SingleThreadedExecutor()
         executor.add_node(node)
-        executor.spin_until_future_complete(stop)
+        if node.hot_loop:  # the inputs on their own wait set, the rest between samples (hot_path.HotLoop)
+            HotLoop(node, executor, lambda: node._subscriptions_in, TICK_S, on_period=node.on_tick).run(stop)
+        else:
+            executor.spin_until_future_complete(stop)
         why = stop.result() if stop.done() else "shutdown"
     except (KeyboardInterrupt, ExternalShutdownException):
         why = "interrupted"

@@ -245,6 +245,9 @@ CONTROLLER_PARAMETERS: tuple[ParamSpec, ...] = (
        "default; needs CAP_SYS_NICE or an rtprio limit, else the node exits saying so)", lo=0, hi=99, read_only=True),
     _p("realtime.cpu", -1, "-", "pin the controller process to this CPU (-1 = off, the default)", lo=-1, hi=1023,
        read_only=True),
+    _p("hot_loop", True, "-", "wait on the input subscriptions (and /clock) alone and serve services, the "
+       "diagnostics timer and the watchdog tick between samples every 10 ms (railslip_msgs_py/ros/hot_path.py; "
+       "about half the CPU per sample); false: rclpy's SingleThreadedExecutor for everything", read_only=True),
     _p("state_publish_every", 1, "-", "publish controller_state every this many control steps (and at "
        "every status change); 1 = every step, as lockstep runs and recorders expect", lo=1, hi=100000),
     _p("require_desired_slip", False, "-", "desired_slip is a required input (stale -> ramp down) instead of "

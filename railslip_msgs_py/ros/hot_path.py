@@ -12,9 +12,17 @@ tests/bench/bench_dds_lockstep.py (docs/benchmarks.md).
 
 from __future__ import annotations
 
+import time
+from contextlib import ExitStack
+
+from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.event_handler import PublisherEventCallbacks, QoSRequestedIncompatibleQoSInfo, SubscriptionEventCallbacks
 from rclpy.parameter import Parameter
+from rclpy.exceptions import InvalidHandle
+from rclpy.executors import ExternalShutdownException, ShutdownException, TimeoutException
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.qos import qos_policy_name_from_kind
+from rclpy.subscription import Subscription
 
 # Node(parameter_overrides=...): no ~/get_type_description service on a hot node (a full ROS install's
 # `ros2 interface` tools still find the types from the other nodes and the installed packages)
@@ -35,3 +43,134 @@ def input_subscription(logger, topic: str) -> SubscriptionEventCallbacks:
                        throttle_duration_sec=1.0)
 
     return SubscriptionEventCallbacks(incompatible_qos=on_incompatible_qos, use_default_callbacks=False)
+
+
+class HotCallbackGroup(ReentrantCallbackGroup):
+    """The group of the subscriptions a :class:`HotLoop` serves: the executor never waits on those
+    subscriptions (``can_execute`` is False for them), so their messages are taken by the hot loop
+    only. Their QoS event handlers (incompatible QoS), which join the subscription's group, are
+    still the executor's."""
+
+    def can_execute(self, entity) -> bool:
+        return not isinstance(entity, Subscription) and super().can_execute(entity)
+
+    def beginning_execution(self, entity) -> bool:
+        return not isinstance(entity, Subscription) and super().beginning_execution(entity)
+
+
+class HotLoop:
+    """A loop that waits on the hot subscriptions only, and serves the rest of the node through its
+    executor once a period.
+
+    rclpy's SingleThreadedExecutor builds a wait set of every entity of the node (parameter and
+    lifecycle services, timers, the subscriptions) on every ``spin_once`` and dispatches through
+    tasks and generators; at 1 kHz that is most of a node's CPU (measured: docs/benchmarks.md). Here
+    one small rcl wait set holds only ``subscriptions()`` (the inputs of the 1 kHz path) and the
+    node's /clock subscription when it runs on sim time (so that the node clock is as fresh as
+    under the executor); a ready one is taken directly (``take_message``) and its callback called,
+    in this thread. Every ``period_s`` of the steady clock :meth:`serve` runs ``on_period()`` (the
+    node's watchdog tick) and then the executor's ready callbacks (a parameter or lifecycle
+    service, the diagnostics timer; at most ``MAX_SERVED`` a period). Everything runs in this one
+    thread, between two samples: a parameter change or a lifecycle transition takes effect at a
+    sample boundary, no lock is needed and the GIL is never contended. :meth:`run` returns when the
+    future ``stop`` is done (a signal handler sets it: the wait lasts at most ``period_s``, so a
+    signal is acted on within it); it raises ExternalShutdownException when the context is shut down.
+
+    The hot subscriptions must be in :class:`HotCallbackGroup` (the executor would wait on them
+    too otherwise); the /clock one stays in its group (taken by whichever loop comes first, each
+    message once).
+    """
+
+    MAX_SERVED = 8  # executor callbacks served per period at most (a backlog drains over periods)
+
+    def __init__(self, node, executor, subscriptions, period_s: float, on_period=None) -> None:
+        self.node, self.executor = node, executor
+        self.subscriptions = subscriptions  # () -> the subscriptions to wait on, now
+        self.period_ns = int(round(period_s * 1e9))
+        self.on_period = on_period
+        self.taken = 0  # messages taken by this loop
+        self.served = 0  # executor callbacks served
+        self._wait_set = None
+        self._held: tuple = ()
+        self._clock_subs: list = []
+        self._next_ns = time.monotonic_ns() + self.period_ns
+        self.serve_clock()
+
+    def serve_clock(self) -> None:
+        """Find the node's /clock subscription (use_sim_time; it comes and goes with the parameter)."""
+        self._clock_subs = [s for s in self.node.subscriptions if s.topic_name == "/clock"]
+
+    def wait_once(self, timeout_ns: int) -> int:
+        """Wait at most ``timeout_ns`` for a hot message; handle every one queued. Returns how many."""
+        if not self.node.context.ok():
+            raise ExternalShutdownException()
+        subs = tuple(self.subscriptions()) + tuple(self._clock_subs)
+        if subs != self._held:  # a transition created or destroyed inputs: a wait set of the new size
+            self._wait_set = _rclpy.WaitSet(len(subs), 0, 0, 0, 0, 0, self.node.context.handle) if subs else None
+            self._held = subs
+        if self._wait_set is None:
+            time.sleep(max(0, timeout_ns) * 1e-9)
+            return 0
+        wait_set = self._wait_set
+        try:
+            with ExitStack() as handles:  # a subscription destroyed meanwhile waits for the wait to end
+                wait_set.clear_entities()
+                for sub in subs:
+                    handles.enter_context(sub.handle)
+                    wait_set.add_subscription(sub.handle)
+                wait_set.wait(max(0, timeout_ns))
+                ready = [sub for i, sub in enumerate(subs) if wait_set.is_ready("subscription", i)]
+        except InvalidHandle:  # destroyed between two waits: the next wait has the new set
+            self._held = ()
+            return 0
+        return sum(self._take_all(sub) for sub in ready)
+
+    def _take_all(self, sub) -> int:
+        """Take and handle every message queued on ``sub`` (a stalled process finds several: each
+        is a sample to answer, in order)."""
+        n = 0
+        while True:
+            try:
+                with sub.handle:
+                    taken = sub.handle.take_message(sub.msg_type, sub.raw)
+            except InvalidHandle:  # destroyed by a callback of this loop (cleanup)
+                return n
+            if taken is None:
+                return n
+            n += 1
+            self.taken += 1
+            sub.callback(taken[0])
+
+    def due(self) -> bool:
+        return time.monotonic_ns() >= self._next_ns
+
+    def serve(self) -> None:
+        """The period's work: ``on_period()``, then the executor's ready callbacks."""
+        self._next_ns = max(self._next_ns + self.period_ns, time.monotonic_ns())
+        if self.on_period is not None:
+            self.on_period()
+        for _ in range(self.MAX_SERVED):
+            try:
+                handler, _, _ = self.executor.wait_for_ready_callbacks(timeout_sec=0)
+            except (TimeoutException, ShutdownException):
+                break
+            handler()
+            if handler.exception() is not None:
+                raise handler.exception()
+            self.served += 1
+        self.serve_clock()
+
+    def run(self, stop) -> None:
+        """Until ``stop`` is done; raises ExternalShutdownException when the context goes down."""
+        while not stop.done():
+            self.wait_once(self._next_ns - time.monotonic_ns())
+            if self.due() and not stop.done():
+                self.serve()
+
+    def run_until(self, deadline_ns: int) -> None:
+        """Handle hot messages (and the period's work when due) until ``deadline_ns`` of
+        ``time.monotonic_ns()``: the wait ends at the deadline, not at the next message after it."""
+        while (left := deadline_ns - time.monotonic_ns()) > 0:
+            self.wait_once(min(left, max(0, self._next_ns - time.monotonic_ns())))
+            if self.due():
+                self.serve()

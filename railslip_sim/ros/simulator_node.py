@@ -30,7 +30,6 @@ import time
 import numpy as np
 import rclpy
 from geometry_msgs.msg import AccelStamped, TwistStamped, Vector3Stamped
-from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
@@ -41,7 +40,13 @@ from sensor_msgs.msg import JointState
 from railslip_control.models.motor_torque import CurrentToTorque
 from railslip_control.runtime.realtime import LoopStats, SchedulingError, apply_scheduling
 from railslip_msgs_py.contract import messages as C
-from railslip_msgs_py.ros.hot_path import NO_TYPE_DESCRIPTION_SERVICE, input_subscription, quiet_publisher
+from railslip_msgs_py.ros.hot_path import (
+    NO_TYPE_DESCRIPTION_SERVICE,
+    HotCallbackGroup,
+    HotLoop,
+    input_subscription,
+    quiet_publisher,
+)
 from railslip_control.paths import config_dir
 from railslip_msgs_py.contract.parameters import BASE_PARAMS_FILE, validate
 from railslip_msgs_py.ros.parameters import declare_base, declare_table, descriptor
@@ -117,11 +122,11 @@ class SimulatorNode(Node):
         self._clock_every = int(values["clock_publish_every"])
         if self._clock_every < 1:
             raise SystemExit(f"clock_publish_every must be >= 1, got {self._clock_every}")
-        self.create_subscription(JointState, C.TORQUE_COMMAND, self.on_torque_command, command_qos(),
-                                 event_callbacks=input_subscription(self.get_logger(), C.TORQUE_COMMAND))
-        steady = Clock(clock_type=ClockType.STEADY_TIME)
-        if values["mode"] == "lockstep":
-            self.create_timer(0.01, self.on_lockstep_tick, clock=steady)
+        # taken by the hot loop (railslip_msgs_py.ros.hot_path.HotLoop), which also calls
+        # on_lockstep_tick every 10 ms: no executor on the 1 kHz path
+        self.command_sub = self.create_subscription(
+            JointState, C.TORQUE_COMMAND, self.on_torque_command, command_qos(), callback_group=HotCallbackGroup(),
+            event_callbacks=input_subscription(self.get_logger(), C.TORQUE_COMMAND))
         if not float(values["real_time_factor"]) > 0.0:
             raise SystemExit(f"real_time_factor must be > 0, got {values['real_time_factor']!r}")
         self._catch_up = bool(values["realtime.catch_up"])
@@ -246,30 +251,35 @@ class SimulatorNode(Node):
 
     _applied_ns = -1
 
-    def run_realtime(self, executor) -> None:
-        """The real-time loop (see the module docstring): returns when the scenario is done."""
+    def run_realtime(self, hot: HotLoop) -> None:
+        """The real-time loop (see the module docstring): returns when the scenario is done.
+        Between ticks it waits on the command subscription alone (``hot``), with the next tick
+        as the wait's deadline: a command is taken as it arrives, the tick is not delayed by one."""
         while not self.subscribers_present():
-            executor.spin_once(timeout_sec=0.01)
-        period = self.stats.period_s
+            hot.run_until(time.monotonic_ns() + 10_000_000)
+        period_ns = int(round(self.stats.period_s * 1e9))
         self.started = True
-        self.started_wall = next_tick = time.monotonic()
+        next_ns = time.monotonic_ns()
+        self.started_wall = next_ns * 1e-9
         self.started_cpu = time.process_time()
         first = True  # sample 0 is the initial state
         while True:
-            now = time.monotonic()
-            missed = int((now - next_tick) // period) if self._catch_up else 0  # whole periods late
-            self.stats.tick(now - next_tick, missed)
-            for _ in range(0 if first else 1 + missed):
+            now_ns = time.monotonic_ns()
+            missed = max(0, (now_ns - next_ns) // period_ns)  # whole periods late
+            self.stats.tick((now_ns - next_ns) * 1e-9, missed)
+            for _ in range(0 if first else 1 + (missed if self._catch_up else 0)):
                 self.advance()
                 if self.finished():
                     self.finish()
                     return
             first = False
-            next_tick += period * (1 + missed)
+            # catch_up: the grid stays (the plant ran through the missed periods); else the grid
+            # starts again from now (sim time slowed by the stall), instead of sprinting through the
+            # missed ticks back to back, faster than any controller answers
+            next_ns = next_ns + period_ns * (1 + missed) if self._catch_up or not missed else now_ns + period_ns
             self.publish_sample()
             self.stats.sample_published(self.k * self.period_ns, time.monotonic())
-            while (wait := next_tick - time.monotonic()) > 0.0:  # serve commands until the next tick
-                executor.spin_once(timeout_sec=wait)
+            hot.run_until(next_ns)  # serve commands until the next tick
 
     def flush(self, timeout_s: float = 2.0) -> None:
         """At the end of the scenario: wait (at most ``timeout_s`` per publisher) until every
@@ -299,12 +309,14 @@ def _run(node: SimulatorNode) -> None:
     """Run the simulation as its mode says; flush the outputs when it has finished."""
     executor = SingleThreadedExecutor()
     executor.add_node(node)
-    if node.values["mode"] == "realtime":
-        node.run_realtime(executor)
+    lockstep = node.values["mode"] == "lockstep"
+    hot = HotLoop(node, executor, lambda: (node.command_sub,), 0.01, on_period=node.on_lockstep_tick if lockstep else None)
+    if not lockstep:
+        node.run_realtime(hot)
+    elif node.values["exit_when_done"]:
+        hot.run(node.done)
     if not node.values["exit_when_done"]:
-        executor.spin()
-    elif node.values["mode"] == "lockstep":
-        executor.spin_until_future_complete(node.done)
+        hot.run(Future())  # until a signal
     if node.done.done():
         node.flush()
 

@@ -82,7 +82,7 @@ import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from railslip_msgs_py.ros.qos import control_qos
 
-kind = sys.argv[1]
+kind, hot = sys.argv[1], len(sys.argv) > 2 and sys.argv[2] == "hot"
 ping, pong = SETS[kind]
 rclpy.init()
 node = rclpy.create_node("bench_echo")
@@ -92,8 +92,21 @@ def on_trigger(_msg):
     for pub, msg in pubs:
         pub.publish(msg)
 
-for i, (t, name, _) in enumerate(ping):
-    node.create_subscription(t, name, on_trigger if i == len(ping) - 1 else (lambda m: None), control_qos())
+if hot:
+    from rclpy.task import Future
+    from railslip_msgs_py.ros.hot_path import HotCallbackGroup, HotLoop
+    group = HotCallbackGroup()
+subs = [node.create_subscription(t, name, on_trigger if i == len(ping) - 1 else (lambda m: None), control_qos(),
+                                 callback_group=group if hot else None)
+        for i, (t, name, _) in enumerate(ping)]
+if hot:  # the echo on the controller's hot loop (railslip_msgs_py/ros/hot_path.py)
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    try:
+        HotLoop(node, executor, lambda: subs, 0.01).run(Future())
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    sys.exit(0)
 if kind == "events":
     from rclpy.experimental import EventsExecutor
     executor = EventsExecutor()
@@ -201,10 +214,12 @@ def wait_idle(pid: int, timeout_s: float = 60.0) -> tuple[float, float]:
 
 
 def ping_pong(kind: str, domain: int, n: int, timeout_s: float = 60.0,
-              idle_timeout_s: float = 60.0) -> tuple[float | None, float, str]:
-    """(round trips/s or None, the echo's CPU us per round trip, note)."""
+              idle_timeout_s: float = 60.0, hot: bool = False) -> tuple[float | None, float, str]:
+    """(round trips/s or None, the echo's CPU us per round trip, note). ``hot``: the echo waits
+    on the hot loop (railslip_msgs_py.ros.hot_path.HotLoop) instead of the executor."""
     env = _env(domain)
-    echo = subprocess.Popen([sys.executable, "-c", ECHO, kind], env=env, stdout=subprocess.DEVNULL,
+    echo = subprocess.Popen([sys.executable, "-c", ECHO, kind, "hot" if hot else "executor"], env=env,
+                            stdout=subprocess.DEVNULL,
                             stderr=subprocess.DEVNULL)
     cpu = float("nan")
     try:
