@@ -93,3 +93,17 @@ def test_command_lowpass_restarts_after_a_guard_and_never_exceeds_the_limit():
     assert all(abs(x) <= LIMITS.torque_max_nm for x in out)
     law.step(math.nan, 10.0, 0.0, 0.1, DT)  # invalid input: guard
     assert not math.isfinite(law._command_lp)
+
+
+@pytest.mark.parametrize("stage", [{"harmonic_hz": 2.0}, {"command_lowpass_hz": 30.0}])
+def test_the_compiled_kernel_leaves_a_law_with_a_stage_on_to_the_readable_loop(stage):
+    """The kernel (railslip_sim.scenarios.kernel) has the paper's laws without these stages: a run
+    with one on must take the readable loop, or the stage would silently be skipped."""
+    from railslip_sim.plants.ep07_bogie import EP07Bogie
+    from railslip_sim.scenarios.kernel import coverage
+
+    plant = EP07Bogie()
+    reason = coverage(plant, Theorem3(MODEL, Gains(**stage), LIMITS))
+    assert reason is not None and "harmonic" in reason
+    plain = coverage(plant, Theorem3(MODEL, Gains(), LIMITS))
+    assert plain is None or "harmonic" not in plain
