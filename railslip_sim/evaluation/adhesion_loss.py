@@ -40,9 +40,14 @@ def peak_slip(traces, t0: float = 0.0, t1: float = np.inf) -> float:
 
 def settling_time(traces, t0: float, band: float = SETTLE_BAND, hold_s: float = SETTLE_HOLD_S,
                   reference: str = "s_d") -> float:
-    """Seconds after t0 until |s - reference| < band holds for hold_s (inf if it never does)."""
+    """Seconds after t0 until |s - reference| < band holds for hold_s (inf if it never does).
+    Against ``reference_slip`` a sample in which the supervisor is still recovering (state 2)
+    does not count as settled: its glide reference follows the slip down, so being near it does
+    not mean the wheel is back."""
     t = np.asarray(traces["t_s"])
     inside = np.abs(np.asarray(traces["slip"]) - np.asarray(traces[reference])) < band
+    if reference == "reference_slip" and "supervisor_state" in traces:
+        inside &= np.asarray(traces["supervisor_state"]) != 2.0
     start = None
     for k in np.flatnonzero(t >= t0):
         if inside[k]:

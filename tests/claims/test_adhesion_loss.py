@@ -80,7 +80,7 @@ def test_the_bang_bang_bound_is_below_every_law_and_the_fast_drive_configs_are_d
     peak slip; on the tau = 0.05 s drive the drive-matched theorem3_cfb comes within 1.1 x of it
     (1.09: it cuts at -T_max from the first sample whose slip shows the drop, one period after the
     bound; with filter_rate_margin 0.7 it was 1.11). The fast-drive configs differ from the shipped
-    ones only in tau_0 = 0.033 s and, for the _cfb laws, filter_rate_margin 1.0."""
+    ones only in tau_0 = 0.033 s and, for the _cfb laws, filter_rate_margin 1.0 and the glide 60/s."""
     from railslip_sim.evaluation.adhesion_loss import peak_slip, run_row
 
     bound, _ = run_row("bang_bang_bound", LOSS / "drop_020_kept.yaml", CONFIG)
@@ -90,11 +90,15 @@ def test_the_bang_bang_bound_is_below_every_law_and_the_fast_drive_configs_are_d
     law, _ = run_row("theorem3_cfb", LOSS / "drop_020_kept_fast_drive.yaml", CONFIG)
     assert peak_slip(bound, 2.5) < peak_slip(law, 2.5) <= 1.1 * peak_slip(bound, 2.5)
     assert settling_time(law, 2.5, reference="reference_slip") <= 0.15
+    moved, _ = run_row("theorem3_cfb", LOSS / "drop_012_moved_fast_drive.yaml", CONFIG)  # trips: glide 60/s
+    assert settling_time(moved, 2.5, reference="reference_slip") <= 0.15  # glide 10/s: 0.26 s
+    assert drop_figures(moved, 2.5, 80_000.0).utilisation_drop_second >= 0.95
     for name in ("theorem3", "theorem6", "theorem3_cfb", "theorem6_cfb"):
         fast = load_params_file(CONFIG / "fast_drive" / f"ep07_{name}.yaml")
         slow = load_params_file(CONFIG / f"ep07_{name}.yaml")
         assert fast["gains.tau0_s"] == 0.033
-        drive_matched = {"gains.tau0_s", "gains.filter_rate_margin"} if name.endswith("_cfb") else {"gains.tau0_s"}
+        drive_matched = {"gains.tau0_s", "gains.filter_rate_margin", "supervisor.glide_rate_1_s"} if (
+            name.endswith("_cfb")) else {"gains.tau0_s"}
         assert {k for k in fast if fast[k] != slow[k]} == drive_matched
 
 
