@@ -46,6 +46,7 @@ setup(
             "controller = railslip_control.ros.controller_node:main",
             "simulator = railslip_sim.ros.simulator_node:main",
             "closed_loop = railslip_sim.ros.dds_experiment:main",
+            "closed_loop_four_axle = railslip_sim.ros.four_axle_experiment:main",
             "offline_experiment = railslip_sim.scenarios.experiment:main",
             "recorder = railslip_msgs_py.ros.recorder_node:main",
             "play = railslip_msgs_py.ros.player_node:main",

@@ -75,14 +75,24 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import Any
 
 from railslip_control.checks import check_positive
 from railslip_control.models.adhesion import AdhesionCurve59
 from railslip_control.models.nominal_models import STANDARD_GRAVITY_M_S2
+from railslip_msgs_py.contract.parameters import param
 from railslip_sim.plants.lookup_table import OddLookupTable
-from railslip_sim.plants.protocol import INTEGRATORS, IntegratedPlant, substeps
+from railslip_sim.plants.protocol import (
+    INTEGRATORS,
+    AxlesMeasurement,
+    AxlesTruth,
+    IntegratedPlant,
+    PlantEntry,
+    substeps,
+)
+from railslip_sim.plants.sensors import SensorModel
 
-__all__ = ["AXLES", "FourAxleLocomotive", "FourAxleMeasurement", "FourAxleParams", "FourAxleTruth"]
+__all__ = ["AXLES", "ENTRY", "FourAxleLocomotive", "FourAxleMeasurement", "FourAxleParams", "FourAxleTruth"]
 
 AXLES = 4
 _DRY = AdhesionCurve59(0.34, 0.096, 2.0)
@@ -380,3 +390,91 @@ class FourAxleLocomotive(IntegratedPlant):
             t_s=self.t_s, velocity_m_s=x[8], distance_m=x[9], wheel_speed_rad_s=tuple(x[0:4]),
             torque_nm=tuple(x[4:8]), slip=tuple(s), mu=tuple(mu), mu_max=mu_max, adhesion_force_n=tuple(f),
             normal_force_n=tuple(n), available_force_n=tuple(m * ni for m, ni in zip(mu_max, n)))
+
+    # -- the plant protocol's N-axle view (railslip_sim.plants.protocol), what the simulator node reads
+    def step_axles(self, commands_nm, dt_s: float) -> None:
+        """:meth:`step`: the command is one torque per axle already."""
+        self.step(commands_nm, dt_s)
+
+    def measure_axles(self) -> AxlesMeasurement:
+        m = self.measure()
+        return AxlesMeasurement(m.t_s, m.wheel_speed_rad_s, m.velocity_m_s, m.accel_m_s2, m.torque_nm)
+
+    def truth_axles(self) -> AxlesTruth:
+        t = self.truth()
+        return AxlesTruth(t.t_s, t.slip, t.mu, t.adhesion_force_n, t.available_force_n, t.normal_force_n,
+                          t.velocity_m_s, t.wheel_speed_rad_s, t.torque_nm, t.distance_m)
+
+
+# -- the registry entry (``plant_type: four_axle``) and its scenario parameters (``loco.*``) -------
+_D = FourAxleParams()
+_SCALARS = ("locomotive_mass_kg", "trailing_mass_kg", "grade", "wheel_radius_m", "torque_gain", "axle_base_m",
+            "bogie_centres_m", "coupling_height_m", "traction_rod_height_m", "pitch_lag_s",
+            "normal_force_oscillation", "normal_force_frequency_hz", "wet_start_m", "wet_length_m",
+            "cleaning_remaining", "trailing_rolling_coeff", "trailing_aero_n_s2_m2", "plant_step_s")
+_PER_AXLE = ("wheel_inertia_kg_m2", "torque_lag_s", "axle_load_n")
+
+PARAMETERS = (
+    param("loco.locomotive_mass_kg", _D.locomotive_mass_kg, "kg", "M_l, the locomotive", lo=0.0, lo_open=True),
+    param("loco.trailing_mass_kg", _D.trailing_mass_kg, "kg", "M_t, the trailing load (0: light engine)", lo=0.0),
+    param("loco.grade", _D.grade, "-", "rise over run, > 0 uphill"),
+    param("loco.wheel_inertia_kg_m2", (60.0,), "kg m^2", "J_i of (1): one value for every axle or four",
+          lo=0.0, lo_open=True, variable_length=True),
+    param("loco.wheel_radius_m", _D.wheel_radius_m, "m", "R of (1), (4)", lo=0.0, lo_open=True),
+    param("loco.torque_lag_s", (0.3,), "s", "tau_i of (5): one value or four (0: T_N = gamma T_z)", lo=0.0,
+          variable_length=True),
+    param("loco.torque_gain", _D.torque_gain, "-", "gamma of (5)", lo=0.0, lo_open=True),
+    param("loco.axle_load_n", (0.0,), "N", "N_0,i: one value or four; 0: the locomotive's weight / 4", lo=0.0,
+          variable_length=True),
+    param("loco.adhesion.mu_max", _DRY.mu_max, "-", "the dry rail's mu_max of (59), every axle", lo=0.0, lo_open=True),
+    param("loco.adhesion.s_max", _DRY.s_max, "-", "the dry rail's s_max of (59)", lo=0.0, lo_open=True),
+    param("loco.adhesion.kappa", _DRY.kappa, "-", "kappa of (59) (dry and wet)", lo=0.0, lo_open=True),
+    param("loco.axle_base_m", _D.axle_base_m, "m", "a, axle base of a bogie", lo=0.0, lo_open=True),
+    param("loco.bogie_centres_m", _D.bogie_centres_m, "m", "L, bogie-centre spacing (> a)", lo=0.0, lo_open=True),
+    param("loco.coupling_height_m", _D.coupling_height_m, "m", "h_c, coupling height (body pitch)", lo=0.0),
+    param("loco.traction_rod_height_m", _D.traction_rod_height_m, "m", "h_p, traction-rod height (bogie pitch)",
+          lo=0.0),
+    param("loco.pitch_lag_s", _D.pitch_lag_s, "s", "tau_p, lag of the load transfer", lo=0.0, lo_open=True),
+    param("loco.normal_force_oscillation", _D.normal_force_oscillation, "-", "epsilon of the track oscillation, < 1",
+          lo=0.0),
+    param("loco.normal_force_frequency_hz", _D.normal_force_frequency_hz, "Hz", "its frequency", lo=0.0, lo_open=True),
+    param("loco.wet_start_m", _D.wet_start_m, "m", "start of the contaminated stretch (axle 1's position)"),
+    param("loco.wet_length_m", _D.wet_length_m, "m", "its length (0: none)", lo=0.0),
+    param("loco.wet_adhesion.mu_max", _D.wet_adhesion.mu_max, "-", "mu_max of (59) on it, for the first axle",
+          lo=0.0, lo_open=True),
+    param("loco.wet_adhesion.s_max", _D.wet_adhesion.s_max, "-", "s_max of (59) on it", lo=0.0, lo_open=True),
+    param("loco.cleaning_remaining", _D.cleaning_remaining, "-", "rho: the share of the contamination each passing "
+          "axle leaves (1: no cleaning)", lo=0.0, hi=1.0),
+    param("loco.trailing_rolling_coeff", _D.trailing_rolling_coeff, "-", "c_r of F_t", lo=0.0),
+    param("loco.trailing_aero_n_s2_m2", _D.trailing_aero_n_s2_m2, "N s^2/m^2", "c_a of F_t", lo=0.0),
+    param("loco.plant_step_s", _D.plant_step_s, "s", "RK4 step", lo=0.0, lo_open=True, hi=0.01),
+)
+
+
+def build_params(v: dict[str, Any]) -> FourAxleParams:
+    """FourAxleParams from the flat scenario values (``loco.*``, defaults filled in)."""
+    def per_axle(name):
+        value = tuple(float(x) for x in v[f"loco.{name}"])
+        if len(value) not in (1, AXLES):
+            raise ValueError(f"loco.{name} needs one value or {AXLES}, got {len(value)}")
+        return value[0] if len(value) == 1 else value
+    loads = per_axle("axle_load_n")
+    kappa = float(v["loco.adhesion.kappa"])
+    return FourAxleParams(
+        **{name: float(v[f"loco.{name}"]) for name in _SCALARS},
+        wheel_inertia_kg_m2=per_axle("wheel_inertia_kg_m2"), torque_lag_s=per_axle("torque_lag_s"),
+        axle_load_n=None if loads == 0.0 else loads,
+        adhesion=AdhesionCurve59(float(v["loco.adhesion.mu_max"]), float(v["loco.adhesion.s_max"]), kappa),
+        wet_adhesion=AdhesionCurve59(float(v["loco.wet_adhesion.mu_max"]), float(v["loco.wet_adhesion.s_max"]), kappa))
+
+
+def _make(params: FourAxleParams, sensors: SensorModel, seed: int) -> FourAxleLocomotive:
+    if sensors != SensorModel():
+        raise ValueError("plant_type four_axle has ideal sensors: leave sensors.* at 0")
+    return FourAxleLocomotive(params, seed=seed)
+
+
+ENTRY = PlantEntry(
+    name="four_axle", plant_class=FourAxleLocomotive, group="loco", parameters=PARAMETERS, build_params=build_params,
+    make=_make, wheel_radius_m=lambda params: params.wheel_radius_m, config_prefix="four_axle/controller",
+    plots=(), axles=AXLES)

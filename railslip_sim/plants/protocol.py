@@ -18,8 +18,15 @@ that measures its motor currents itself (the PMSM rig) puts them in
 ``Measurement.motor_current_a``; one that leaves it ``None`` (the EP07 bogie) gets the current
 that produces its torque through the drive's current-to-torque map (the simulator's ``motor.*``).
 
+N driven axles: a plant has ``axles`` (1 for a single driven axle; the four-axle locomotive 4).
+The simulator node reads every plant through the N-axle view alone: ``step_axles(commands)``
+(one command per axle), ``measure_axles()`` -> :class:`AxlesMeasurement` and ``truth_axles()``
+-> :class:`AxlesTruth` (per-axle tuples, axle 1 first). :class:`IntegratedPlant` gives a
+single-axle plant that view for N = 1 (tuples of one); a plant of several axles overrides the
+three methods. The single-axle ``step``/``measure``/``truth`` stay what the offline runner uses.
+
 Registering a plant (name, class, parameter builder, config prefix, plots, ideal stopping
-distance) is :mod:`railslip_sim.plants.registry`.
+distance, axle count) is :mod:`railslip_sim.plants.registry`.
 """
 
 from __future__ import annotations
@@ -65,6 +72,47 @@ class Truth:
     distance_m: float
 
 
+@dataclass(frozen=True)
+class AxlesMeasurement:
+    """One sample of the sensors of a plant with N driven axles (per-axle tuples, axle 1 first):
+    what the simulator node publishes (wheel_speed with N joints)."""
+
+    t_s: float
+    wheel_speed_rad_s: tuple[float, ...]
+    velocity_m_s: float
+    accel_m_s2: float
+    torque_nm: tuple[float, ...]  # T_N,i, the motor torques the drives report
+    motor_current_a: tuple[float, float] | None = None  # one drive's (i_q, i_d) [A] (N = 1), as Measurement's
+
+
+@dataclass(frozen=True)
+class AxlesTruth:
+    """The ground truth of a plant with N driven axles; the field names are ground_truth's
+    (railslip_msgs_py.contract.names.GROUND_TRUTH_FIELDS): per-axle tuples, and the vehicle's
+    velocity and distance once."""
+
+    t_s: float
+    slip: tuple[float, ...]
+    mu: tuple[float, ...]
+    adhesion_force_n: tuple[float, ...]
+    available_force_n: tuple[float, ...]  # μ_max,i N_i
+    normal_force_n: tuple[float, ...]
+    velocity_m_s: float
+    wheel_speed_rad_s: tuple[float, ...]
+    torque_nm: tuple[float, ...]
+    distance_m: float
+
+    @property
+    def tractive_effort_n(self) -> float:
+        """Σ F_a,i [N]."""
+        return sum(self.adhesion_force_n)
+
+    @property
+    def ideal_tractive_effort_n(self) -> float:
+        """Σ μ_max,i N_i [N]."""
+        return sum(self.available_force_n)
+
+
 def rk4(rhs: Rhs, t_s: float, x: list[float], u: float, p: Any, h: float, n: int) -> list[float]:
     """``n`` classical Runge-Kutta steps of length ``h`` from (t_s, x) with u held; returns x(t + n h).
 
@@ -106,6 +154,7 @@ class Plant(Protocol):
     t_s: float
     x: list[float]
     command_nm: float
+    axles: int  # driven axles N (1: the single-axle plants)
 
     def reset(self, v0_m_s: float = ..., s0: float = ..., torque_nm: float | None = None,
               seed: int | None = None) -> None:
@@ -124,6 +173,15 @@ class Plant(Protocol):
     def velocity_m_s(self) -> float:
         """The vehicle velocity v [m/s] (the simulator's stop condition reads it)."""
 
+    def step_axles(self, commands_nm: Sequence[float], dt_s: float) -> None:
+        """Hold one torque command per axle (axle 1 first) for dt_s seconds and integrate."""
+
+    def measure_axles(self) -> AxlesMeasurement:
+        """The sensors now, per axle."""
+
+    def truth_axles(self) -> AxlesTruth:
+        """The ground truth now, per axle."""
+
 
 class IntegratedPlant:
     """Base of the plants: owns ``step`` (ZOH command, fixed sub-steps, the named integrator).
@@ -133,6 +191,7 @@ class IntegratedPlant:
     """
 
     integrator = "rk4"
+    axles = 1  # a plant of several axles sets this and overrides step_axles, measure_axles, truth_axles
     # None: integrate with the plant's compiled kernel when there is one and numba imports
     # (railslip_sim.plants.compiled); False: always the pure Python; True: compiled or an error.
     use_compiled: bool | None = None
@@ -192,6 +251,23 @@ class IntegratedPlant:
         self.x = x
         self.t_s = self.t_s + dt_s
 
+    # -- the N-axle view (module docstring), here for one axle ----------------------------------
+    def step_axles(self, commands_nm: Sequence[float], dt_s: float) -> None:
+        """``step`` with the one axle's command of ``commands_nm`` (a sequence of one)."""
+        if len(commands_nm) != 1:
+            raise ValueError(f"{type(self).__name__}.step_axles: one driven axle, got {len(commands_nm)} commands")
+        self.step(commands_nm[0], dt_s)
+
+    def measure_axles(self) -> AxlesMeasurement:
+        m = self.measure()
+        return AxlesMeasurement(m.t_s, (m.wheel_speed_rad_s,), m.velocity_m_s, m.accel_m_s2, (m.torque_nm,),
+                                m.motor_current_a)
+
+    def truth_axles(self) -> AxlesTruth:
+        t = self.truth()
+        return AxlesTruth(t.t_s, (t.slip,), (t.mu,), (t.adhesion_force_n,), (t.available_force_n,),
+                          (t.normal_force_n,), t.velocity_m_s, (t.wheel_speed_rad_s,), (t.torque_nm,), t.distance_m)
+
 
 @dataclass(frozen=True)
 class PlantEntry:
@@ -222,6 +298,9 @@ class PlantEntry:
     ideal_stopping_distance : callable or None
         ``ideal_stopping_distance(params, v0_m_s, v_stop_m_s)`` [m] for the suite's braking
         verdict; None: the plant has none (the suite reports no stopping extension).
+    axles : int
+        Driven axles N (``plant_class.axles``): the simulator publishes wheel_speed with N joints
+        and waits for N in torque_command; 1 keeps the single-axle contract (``axle_joint``).
     """
 
     name: str
@@ -234,8 +313,12 @@ class PlantEntry:
     config_prefix: str = "ep07"
     plots: tuple[str, ...] = ("run",)
     ideal_stopping_distance: Callable[[Any, float, float], float] | None = None
+    axles: int = 1
 
     def __post_init__(self) -> None:
+        if not (isinstance(self.axles, int) and self.axles >= 1) or getattr(self.plant_class, "axles", 1) != self.axles:
+            raise ValueError(f"plant {self.name!r}: axles must be an int >= 1 equal to its class's axles, "
+                             f"got {self.axles!r}")
         outside = [s.name for s in self.parameters if not s.name.startswith(self.group + ".")]
         if outside:
             raise ValueError(f"plant {self.name!r}: parameters outside its group {self.group!r}: {outside}")

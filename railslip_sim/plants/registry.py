@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import importlib
 
-from railslip_sim.plants import ep07_bogie, pmsm_rig
+from railslip_sim.plants import ep07_bogie, four_axle, pmsm_rig
 from railslip_sim.plants.protocol import PlantEntry
 
 PLANTS: dict[str, PlantEntry] = {}
@@ -35,6 +35,7 @@ def register_plant(entry: PlantEntry) -> PlantEntry:
 
 register_plant(ep07_bogie.ENTRY)
 register_plant(pmsm_rig.ENTRY)
+register_plant(four_axle.ENTRY)
 
 
 def plant_entry(plant_type: str) -> PlantEntry:

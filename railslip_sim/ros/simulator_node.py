@@ -91,13 +91,32 @@ class SimulatorNode(Node):
             raise SystemExit(f"invalid parameters: {exc}") from None
         self.values = values
         self.axle = values["axle_joint"]
+        # N driven axles (the plant registry's entry): one joint each in wheel_speed / torque_command
+        axles = self.cfg.entry.axles
+        self.joints = ((self.axle,) if axles == 1 else
+                       tuple(values["joints"]) or tuple(f"axle_{i + 1}" for i in range(axles)))
+        if len(self.joints) != axles or len(set(self.joints)) != axles:
+            raise SystemExit(f"invalid parameters: joints must name the {axles} axles of plant_type "
+                             f"{plant_type!r} once each; got {list(self.joints)}")
+        if axles > 1 and values["inputs"] != "separate":
+            raise SystemExit(f"invalid parameters: inputs must be separate for {axles} axles "
+                             f"(drive_state carries one axle); got {values['inputs']!r}")
+        demand_t, demand_n = tuple(values["traction_demand_t_s"]), tuple(values["traction_demand_n"])
+        if len(demand_t) != len(demand_n) or list(demand_t) != sorted(demand_t):
+            raise SystemExit("invalid parameters: traction_demand_t_s (increasing) and traction_demand_n must have "
+                             "equal lengths")
+        self._demand = (demand_t, demand_n) if demand_t else None
         scenario = self.cfg.scenario
         self.period_ns = int(round(scenario.control_period_s * 1e9))
         self.n_steps = int(round(scenario.duration_s / scenario.control_period_s))
-        self.plant = self.cfg.make_plant()
+        try:
+            self.plant = self.cfg.make_plant()
+        except ValueError as exc:
+            raise SystemExit(f"invalid parameters: {exc}") from None
         self.dropout_rng = np.random.default_rng(self.cfg.seed + 1)
         self.k = 0
-        self.command_nm = self.plant.command_nm  # ZOH value until a command arrives
+        self.commands_nm = list(self.plant.command_nm) if axles > 1 else [self.plant.command_nm]  # ZOH until answered
+        self._answers: dict[int, dict[str, float]] = {}  # N > 1, lockstep: the joints' commands by stamp
         self.awaiting = False
         self.started = False
         self.done = Future()
@@ -114,14 +133,18 @@ class SimulatorNode(Node):
         self.current_pub = self._publisher(Vector3Stamped, C.MOTOR_CURRENT, qos)
         self.slip_pub = self._publisher(Vector3Stamped, C.DESIRED_SLIP, qos)
         self.truth_pub = self._publisher(JointState, C.GROUND_TRUTH, qos)
+        self.demand_pub = self._publisher(JointState, C.TRACTION_DEMAND, qos) if self._demand else None
         self.separate = values["inputs"] in ("separate", "both")
         self.drive_pub = (self._publisher(JointState, C.DRIVE_STATE, qos)
                           if values["inputs"] in ("drive_state", "both") else None)
-        self._truth_msg = C.named_vector_msg(0, C.GROUND_TRUTH_FIELDS, (0.0,) * len(C.GROUND_TRUTH_FIELDS))
+        truth_fields = C.ground_truth_fields(self.joints)
+        self._truth_msg = C.named_vector_msg(0, truth_fields, (0.0,) * len(truth_fields))
         self._clock_msg = ClockMsg()
         self._clock_every = int(values["clock_publish_every"])
         if self._clock_every < 1:
             raise SystemExit(f"clock_publish_every must be >= 1, got {self._clock_every}")
+        self._index = {joint: i for i, joint in enumerate(self.joints)}
+        self._applied_by_joint = [-1] * len(self.joints)
         # taken by the hot loop (railslip_msgs_py.ros.hot_path.HotLoop), which also calls
         # on_lockstep_tick every 10 ms: no executor on the 1 kHz path
         self.command_sub = self.create_subscription(
@@ -152,39 +175,49 @@ class SimulatorNode(Node):
             clock = self._clock_msg
             clock.clock.sec, clock.clock.nanosec = divmod(t_ns, 1_000_000_000)
             self.clock_pub.publish(clock)
-        meas = self.plant.measure()
-        truth = self.plant.truth()
+        meas = self.plant.measure_axles()
+        truth = self.plant.truth_axles()
         s_d, s_d_rate = self.cfg.scenario.slip_profile(self.k * self.cfg.scenario.control_period_s)
         if self.k * self.cfg.scenario.control_period_s >= 0.5:  # the metrics' transient
-            self._slip_sq += (truth.slip - s_d) ** 2
+            self._slip_sq += sum((s - s_d) ** 2 for s in truth.slip) / len(truth.slip)
             self._slip_n += 1
-        if meas.motor_current_a is not None:  # the plant measures its currents (the PMSM rig)
+        single = len(self.joints) == 1
+        if not single:  # N axles: motor_current carries one drive's current; T_N goes in wheel_speed's effort
+            i_q = i_d = 0.0
+        elif meas.motor_current_a is not None:  # the plant measures its currents (the PMSM rig)
             i_q, i_d = meas.motor_current_a
         else:  # the drive's current that produces T_N through the motor map (the EP07 bogie)
-            i_q, i_d = self.motor.current_a(meas.torque_nm)
+            i_q, i_d = self.motor.current_a(meas.torque_nm[0])
         drop = self.values["sensors.dropout_probability"]
         sampled = [drop == 0.0 or self.dropout_rng.random() >= drop for _ in range(3)]  # v, a, i
         if self.truth_pub.get_subscription_count():  # nobody evaluating: not built, not sent
             self.truth_pub.publish(C.set_named_vector(self._truth_msg, t_ns, [
-                truth.slip, truth.mu, truth.adhesion_force_n, truth.available_force_n, truth.normal_force_n,
-                truth.velocity_m_s, truth.wheel_speed_rad_s, truth.torque_nm, truth.distance_m]))
+                *truth.slip, *truth.mu, *truth.adhesion_force_n, *truth.available_force_n, *truth.normal_force_n,
+                truth.velocity_m_s, *truth.wheel_speed_rad_s, *truth.torque_nm, truth.distance_m]))
         if self.drive_pub is not None:  # the trigger of the step goes out last: ground truth is there first
             v, a, i_q_s, i_d_s = ((meas.velocity_m_s if sampled[0] else None), (meas.accel_m_s2 if sampled[1] else None),
                                   (i_q if sampled[2] else None), (i_d if sampled[2] else None))
-            drive = C.drive_state_msg(t_ns, meas.wheel_speed_rad_s, v, a, i_q_s, i_d_s, s_d, s_d_rate)
+            drive = C.drive_state_msg(t_ns, meas.wheel_speed_rad_s[0], v, a, i_q_s, i_d_s, s_d, s_d_rate)
         if self.separate:
             for pub, msg, keep in ((self.velocity_pub, C.vehicle_velocity_msg(t_ns, meas.velocity_m_s), sampled[0]),
                                    (self.accel_pub, C.vehicle_acceleration_msg(t_ns, meas.accel_m_s2), sampled[1]),
-                                   (self.current_pub, C.motor_current_msg(t_ns, i_q, i_d), sampled[2])):
+                                   (self.current_pub, C.motor_current_msg(t_ns, i_q, i_d), sampled[2] and single)):
                 if keep:
                     pub.publish(msg)
             self.slip_pub.publish(C.desired_slip_msg(t_ns, s_d, s_d_rate))
-            self.wheel_pub.publish(C.wheel_speed_msg(t_ns, {self.axle: meas.wheel_speed_rad_s}))
+            if self.demand_pub is not None:
+                f_d = float(np.interp(t_ns * 1e-9, *self._demand))
+                d = f_d * self.cfg.wheel_radius_m / len(self.joints)
+                self.demand_pub.publish(C.traction_demand_msg(t_ns, self.joints, [d] * len(self.joints)))
+            if single:
+                self.wheel_pub.publish(C.wheel_speed_msg(t_ns, {self.axle: meas.wheel_speed_rad_s[0]}))
+            else:
+                self.wheel_pub.publish(C.wheel_speeds_msg(t_ns, self.joints, meas.wheel_speed_rad_s, meas.torque_nm))
         if self.drive_pub is not None:
             self.drive_pub.publish(drive)
 
     def advance(self) -> None:
-        self.plant.step(self.command_nm, self.cfg.scenario.control_period_s)
+        self.plant.step_axles(self.commands_nm, self.cfg.scenario.control_period_s)
         self.k += 1
         if self.k % max(1, self.n_steps // 10) == 0:
             self.get_logger().info(f"t = {self.k * self.period_ns * 1e-9:.2f} s of "
@@ -208,6 +241,9 @@ class SimulatorNode(Node):
 
     # -- callbacks ------------------------------------------------------------------------------
     def on_torque_command(self, msg: JointState) -> None:
+        if len(self.joints) > 1:
+            self._on_joint_commands(msg)
+            return
         try:
             sample = C.torque_command_from_msg(msg, self.axle)
         except C.ContractError as exc:
@@ -221,16 +257,55 @@ class SimulatorNode(Node):
         if self.values["mode"] == "lockstep":
             if not self.awaiting or sample.stamp_ns != self.k * self.period_ns:
                 return  # not the answer to the sample in flight (a watchdog command, a late one)
-            self.command_nm = sample.value
-            self.awaiting = False
-            self.advance()
-            if self.finished():
-                self.finish()
-                return
-            self.awaiting = True
-            self.publish_sample()
+            self.commands_nm[0] = sample.value
+            self._answered()
         elif self.stats.command_received(sample.stamp_ns, self.last_command_wall) or sample.stamp_ns >= self._applied_ns:
-            self.command_nm, self._applied_ns = sample.value, sample.stamp_ns  # the latest command by stamp
+            self.commands_nm[0], self._applied_ns = sample.value, sample.stamp_ns  # the latest command by stamp
+
+    def _answered(self) -> None:
+        """Lockstep: the sample in flight has its commands; advance and publish the next one."""
+        self.awaiting = False
+        self.advance()
+        if self.finished():
+            self.finish()
+            return
+        self.awaiting = True
+        self.publish_sample()
+
+    def _on_joint_commands(self, msg: JointState) -> None:
+        """N axles: a torque_command carries any of the joints (one message for all from an N-axle
+        controller, one per axle from per-axle controllers); lockstep advances once every joint has
+        answered the sample in flight, real time applies each joint's latest command by stamp."""
+        try:
+            row = C.torque_commands_from_msg(msg)
+        except C.ContractError as exc:
+            self.get_logger().warning(str(exc), throttle_duration_sec=1.0)
+            return
+        row = {j: t for j, t in row.items() if j in self._index}
+        if not all(np.isfinite(t) for t in row.values()):
+            self.get_logger().error("non-finite torque command ignored", throttle_duration_sec=1.0)
+            return
+        if not row:
+            return
+        stamp = C.stamp_ns(msg)
+        self.commands_received += 1
+        self.last_command_wall = time.monotonic()
+        if self.values["mode"] == "lockstep":
+            if not self.awaiting or stamp != self.k * self.period_ns:
+                return  # not an answer to the sample in flight (a watchdog command, a late one)
+            answers = self._answers.setdefault(stamp, {})
+            answers.update(row)
+            if len(answers) < len(self.joints):
+                return
+            del self._answers[stamp]
+            self.commands_nm = [answers[j] for j in self.joints]
+            self._answered()
+        else:
+            self.stats.command_received(stamp, self.last_command_wall)
+            for joint, torque in row.items():
+                i = self._index[joint]
+                if stamp >= self._applied_by_joint[i]:
+                    self.commands_nm[i], self._applied_by_joint[i] = torque, stamp
 
     def on_lockstep_tick(self) -> None:
         if self.done.done():
@@ -292,8 +367,10 @@ class SimulatorNode(Node):
     def subscribers_present(self) -> bool:
         """Both modes start once a controller subscribes to the sensor topics (and, if asked, an
         evaluator to ground_truth)."""
-        sensors = ((self.wheel_pub, self.velocity_pub, self.current_pub, self.slip_pub) if self.separate else ()) + (
-            (self.drive_pub,) if self.drive_pub is not None else ())
+        current = (self.current_pub,) if len(self.joints) == 1 else ()  # N axles: T_N in wheel_speed's effort
+        sensors = ((self.wheel_pub, self.velocity_pub, *current, self.slip_pub) if self.separate else ()) + (
+            (self.drive_pub,) if self.drive_pub is not None else ()) + (
+            (self.demand_pub,) if self.demand_pub is not None else ())
         need = int(self.values["wait_for_subscribers"])
         return (all(pub.get_subscription_count() >= need for pub in sensors)
                 and self.truth_pub.get_subscription_count() >= int(self.values["wait_for_ground_truth_subscribers"])

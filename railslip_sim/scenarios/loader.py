@@ -51,7 +51,7 @@ _SENSORS = {  # SensorModel field: (unit, meaning); railslip_sim/plants/sensors.
 _SENSOR_FLOATS = tuple(f.name for f in fields(SensorModel))
 
 RUN_PARAMETERS: tuple[ParamSpec, ...] = (
-    param("plant_type", "ep07", "-", "the plant: a name of the plant registry (ep07, pmsm_rig) or "
+    param("plant_type", "ep07", "-", "the plant: a name of the plant registry (ep07, pmsm_rig, four_axle) or "
           "module:name of a plant registered on import", read_only=True),
     param("seed", 0, "-", "seed of the sensor noise (the same seed gives the same run)", lo=0),
     param("duration_s", 5.0, "s", "length of the run", lo=0.0, lo_open=True),
@@ -98,6 +98,13 @@ NODE_PARAMETERS: tuple[ParamSpec, ...] = (
           lo=0, read_only=True),
     param("axle_joint", "axle_1", "-", "JointState name of the axle in wheel_speed and torque_command",
           read_only=True),
+    param("joints", (), "-", "a plant of N > 1 driven axles (four_axle): the JointState names of its axles, axle 1 "
+          "first; empty: axle_1 .. axle_N", read_only=True, variable_length=True, element_type=str),
+    param("traction_demand_t_s", (), "s", "times of the driver's demand profile (increasing); empty: no "
+          "traction_demand published", lo=0.0, read_only=True, variable_length=True),
+    param("traction_demand_n", (), "N", "the driver's total tractive effort F_d at those times (braking < 0), "
+          "linear in between, published on traction_demand as D = F_d R / N per joint", read_only=True,
+          variable_length=True),
     param("sensors.dropout_probability", 0.0, "-", "probability that a vehicle_velocity / motor_current / "
           "vehicle_acceleration sample is not published", lo=0.0, hi=0.999999),
     param("motor.type", EP07_MOTOR.motor_type, "-", "the drive's current-to-torque map (the simulator publishes "

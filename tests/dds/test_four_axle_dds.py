@@ -98,3 +98,31 @@ def test_n_axle_node_holds_the_bad_axle_alone_never_publishes_non_finite_and_lea
                        and list(messages[-1].effort) == [0.0] * 4, 10.0, "the last 0 N m on every joint")
     finally:
         ros.close()
+
+
+def test_closed_loop_four_axle_main_job_over_dds_equals_offline(tmp_path):
+    """The main job on the product's nodes: the simulator node with plant_type four_axle (one
+    wheel_speed with four joints, the scenario's traction_demand) and the lifecycle controller
+    serving the four joints; the slips, commands and demands it collects are the offline runner's,
+    and it writes the traces, the plot and the figures. (The per_axle layout runs the same
+    simulator code: every torque_command is merged by joint name.)"""
+    from dataclasses import replace
+
+    from railslip_sim.ros import four_axle_experiment as X
+
+    scenario = tmp_path / "short.yaml"
+    scenario.write_text("/**:\n  ros__parameters:\n    base_params_file: four_axle/dry_full.yaml\n"
+                        "    duration_s: 0.2\n")
+    import os
+
+    os.environ["ROS_DOMAIN_ID"] = str(next_domain_id())
+    assert X.main(["--scenario", str(scenario), "--layout", "n_axle", "--out", str(tmp_path / "runs")]) == 0
+    (run_dir,) = (tmp_path / "runs").iterdir()
+    assert (run_dir / "four_axle_short over DDS (n_axle).png").stat().st_size > 10_000
+    assert "axles_lost=0" in (run_dir / "figures.txt").read_text()
+    data = np.load(run_dir / "traces.npz")
+    offline, _ = F.run_four_axle(replace(F.SCENARIOS["dry_full"], duration_s=0.2))
+    assert data["t_s"].size == offline["t_s"].size == 200
+    np.testing.assert_allclose(data["slip"], offline["slip"], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(data["torque_command_nm"], offline["torque_command_nm"], rtol=0, atol=1e-9)
+    np.testing.assert_allclose(data["demand_nm"], offline["demand_nm"], rtol=0, atol=1e-9)

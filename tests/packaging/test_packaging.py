@@ -15,7 +15,7 @@ from cases import REPO
 
 EXECUTABLES = ("controller", "simulator", "closed_loop", "offline_experiment", "recorder", "play", "evaluate",
                "rerun", "fit_adhesion", "suite", "sweep", "closed_loop_can", "can_gateway", "can_drive_sim",
-               "ros2_control_adapter")
+               "ros2_control_adapter", "closed_loop_four_axle")
 
 
 def _colcon():
@@ -128,7 +128,7 @@ def test_installed_suite_finds_every_scenario(colcon_install, tmp_path):
 # cannot be run. Instead every file is parsed (ast) and everything it names is checked against
 # the colcon install: executables, parameter files, launch arguments, parameter names, remapped
 # topics, lifecycle transitions.
-LAUNCH_FILES = ("controller.launch.py", "closed_loop.launch.py", "axles.launch.py")
+LAUNCH_FILES = ("controller.launch.py", "closed_loop.launch.py", "axles.launch.py", "four_axle.launch.py")
 LAUNCH_MODULES = {"launch", "launch_ros", "lifecycle_msgs"}
 
 
