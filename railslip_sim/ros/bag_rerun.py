@@ -97,14 +97,18 @@ def _offered_qos(channel) -> list[dict]:
 
 
 def write_run_bag(traces: dict[str, np.ndarray], path: str | Path, motor, axle: str = N.DEFAULT_AXLE,
-                  measured: dict[str, np.ndarray] | None = None) -> Path:
+                  measured: dict[str, np.ndarray] | None = None, bulk: bool = True) -> Path:
     """Write an offline closed-loop run as a bag with the contract's topics, as the simulator and
     controller nodes would have published them (log time = publish time = stamp).
 
     The sensor topics carry what the law was given (the runner's ``*_measured_*`` traces and
     ``s_d_rate_1_s``; the truth where a trace lacks them), so the bag is complete for every law:
     ``vehicle_acceleration`` for the slip-velocity laws (Theorems 4-6), ``desired_slip`` with
-    ds_d/dt. ``measured`` may override wheel_speed_rad_s, velocity_m_s, accel_m_s2, torque_nm."""
+    ds_d/dt. ``measured`` may override wheel_speed_rad_s, velocity_m_s, accel_m_s2, torque_nm.
+
+    ``bulk`` (default) serialises the steps in numpy from each topic's first rclpy-serialised
+    message (:func:`_write_bulk`; the same bytes, checked on a spread of steps); False, or a layout
+    the bulk path does not know, builds and serialises every message with rclpy."""
 
     measured = measured or {}
     n = traces["t_s"].size
@@ -122,13 +126,26 @@ def write_run_bag(traces: dict[str, np.ndarray], path: str | Path, motor, axle: 
     accel = sensor("accel_m_s2", "accel_measured_m_s2", None)
     torque = sensor("torque_nm", "torque_measured_nm", "torque_nm")
     s_d_rate = traces.get("s_d_rate_1_s", np.zeros(n))
-    writer = BagWriter(path)
     types = {N.WHEEL_SPEED: "sensor_msgs/msg/JointState", N.VEHICLE_VELOCITY: "geometry_msgs/msg/TwistStamped",
              N.VEHICLE_ACCELERATION: "geometry_msgs/msg/AccelStamped",
              N.MOTOR_CURRENT: "geometry_msgs/msg/Vector3Stamped", N.DESIRED_SLIP: "geometry_msgs/msg/Vector3Stamped",
              N.GROUND_TRUTH: "sensor_msgs/msg/JointState", N.TORQUE_COMMAND: "sensor_msgs/msg/JointState"}
+    writer = BagWriter(path)
     for topic, type_name in types.items():
         writer.add_topic("/" + topic, type_name, [])
+    if bulk and n > 0 and np.isfinite(traces["torque_command_nm"]).all():
+        try:
+            _write_bulk(writer, types, traces, motor, axle, wheel, velocity, accel, torque, s_d_rate)
+            writer.close()
+            return Path(path)
+        except _NotBulk:
+            writer.close()
+            import shutil
+
+            shutil.rmtree(path)  # start again message by message
+            writer = BagWriter(path)
+            for topic, type_name in types.items():
+                writer.add_topic("/" + topic, type_name, [])
     for k, t_s in enumerate(traces["t_s"]):
         t = int(round(t_s * 1e9))
         i_q, i_d = motor.current_a(float(torque[k]))
@@ -146,6 +163,107 @@ def write_run_bag(traces: dict[str, np.ndarray], path: str | Path, motor, axle: 
             writer.write("/" + topic, t, serialize_message(msg))
     writer.close()
     return Path(path)
+
+
+class _NotBulk(Exception):
+    """The bulk path's serialisation differs from rclpy's: write message by message."""
+
+
+_TRUTH_FIELDS = ("slip", "mu", "adhesion_force_n", "available_force_n", "normal_force_n", "velocity_m_s",
+                 "wheel_speed_rad_s", "torque_nm", "distance_m")
+BULK_STEPS = 1 << 15  # steps serialised at once (memory: BULK_STEPS x 7 messages)
+
+
+def _write_bulk(writer: BagWriter, types: dict, traces, motor, axle, wheel, velocity, accel, torque,
+                s_d_rate) -> None:
+    """write_run_bag's messages without a message object each: per topic, the first step's message is
+    built by the contract's converter and serialised by rclpy, its fixed CDR layout derived
+    (:func:`railslip_sim.evaluation.bulk_decode.layout_of`, checked against mcap_ros2's decoding),
+    and every step's numeric fields written into copies of those bytes in numpy (alignment padding
+    0; rclpy leaves whatever was in memory there). In every batch the first, last and a spread of
+    other steps are checked against rclpy's serialisation of the converter's message (every byte but
+    the padding equal) before the batch is written; a difference raises _NotBulk. The same messages
+    as the per-message path (tests/unit/test_bag_rerun_bulk.py)."""
+    from railslip_msgs_py.bag.mcap_bag import message_definition
+    from railslip_sim.evaluation.bulk_decode import LayoutError, layout_of
+
+    n = traces["t_s"].size
+    nan = np.full(n, np.nan)
+    t_ns = np.round(traces["t_s"] * 1e9).astype(np.int64)
+    currents = np.array([motor.current_a(float(x)) for x in torque], dtype=np.float64).reshape(n, 2)  # (i_q, i_d)
+    truth = np.stack([np.asarray(traces.get(f, nan), dtype=np.float64) for f in _TRUTH_FIELDS], axis=1)
+    zeros = np.zeros(n)
+    values = {  # topic: {numeric field of its layout: column}; the other fields as in the first message
+        N.VEHICLE_VELOCITY: {"twist.linear.x": velocity},
+        N.VEHICLE_ACCELERATION: {"accel.linear.x": accel},
+        N.MOTOR_CURRENT: {"vector.x": currents[:, 1], "vector.y": currents[:, 0], "vector.z": zeros},
+        N.DESIRED_SLIP: {"vector.x": traces["s_d"], "vector.y": s_d_rate, "vector.z": zeros},
+        N.GROUND_TRUTH: {"position": truth},
+        N.WHEEL_SPEED: {"velocity": wheel},
+        N.TORQUE_COMMAND: {"effort": traces["torque_command_nm"]},
+    }
+
+    def message(topic: str, k: int):
+        """The step's message as the per-message path builds it."""
+        t = int(round(float(traces["t_s"][k]) * 1e9))
+        if topic == N.VEHICLE_VELOCITY:
+            return C.vehicle_velocity_msg(t, float(velocity[k]))
+        if topic == N.VEHICLE_ACCELERATION:
+            return C.vehicle_acceleration_msg(t, float(accel[k]))
+        if topic == N.MOTOR_CURRENT:
+            return C.motor_current_msg(t, *motor.current_a(float(torque[k])))
+        if topic == N.DESIRED_SLIP:
+            return C.desired_slip_msg(t, float(traces["s_d"][k]), float(s_d_rate[k]))
+        if topic == N.GROUND_TRUTH:
+            return C.named_vector_msg(t, N.GROUND_TRUTH_FIELDS, [traces.get(f, nan)[k] for f in _TRUTH_FIELDS])
+        if topic == N.WHEEL_SPEED:
+            return C.wheel_speed_msg(t, {axle: float(wheel[k])})
+        return C.torque_command_msg(t, float(traces["torque_command_nm"][k]), axle)
+
+    templates = {}
+    for topic, type_name in types.items():
+        first = serialize_message(message(topic, 0))
+        try:
+            layout = layout_of(type_name, message_definition(type_name), first)
+        except LayoutError as exc:
+            raise _NotBulk(str(exc)) from exc
+        fields = {f.name: f for f in layout.numeric}
+        if not {*values[topic], "header.stamp.sec", "header.stamp.nanosec"} <= set(fields):
+            raise _NotBulk(f"{topic}: fields {sorted(fields)}")
+        meaningful = np.zeros(len(first), dtype=bool)  # all but the alignment padding
+        meaningful[:layout.length] = layout.constant_mask()
+        for f in layout.numeric:
+            meaningful[f.offset:f.offset + np.dtype(f.dtype).itemsize * f.count] = True
+        template = np.frombuffer(first, dtype=np.uint8) * meaningful  # padding 0 (rclpy leaves what was in memory)
+        templates[topic] = (template.astype(np.uint8), fields, meaningful)
+    order = list(values)  # the per-message path's order of the topics within a step
+    names = ["/" + topic for topic in order]
+    for k0 in range(0, n, BULK_STEPS):
+        k1 = min(n, k0 + BULK_STEPS)
+        m = k1 - k0
+        sec, nsec = np.divmod(t_ns[k0:k1], 1_000_000_000)
+        rows = {}
+        for topic in types:
+            template, fields, _ = templates[topic]
+            block = np.tile(template, (m, 1))
+            for name, column in (("header.stamp.sec", sec), ("header.stamp.nanosec", nsec),
+                                 *((k, v[k0:k1]) for k, v in values[topic].items())):
+                f = fields[name]
+                width = np.dtype(f.dtype).itemsize * f.count
+                col = np.ascontiguousarray(np.asarray(column).astype(f.dtype).reshape(m, f.count))
+                block[:, f.offset:f.offset + width] = col.view(np.uint8).reshape(m, width)
+            rows[topic] = block
+        for k in sorted({k0, k1 - 1, *range(k0, k1, max(1, m // 16))}):
+            for topic in types:
+                mask = templates[topic][2]
+                want = np.frombuffer(serialize_message(message(topic, k)), dtype=np.uint8)
+                if want.size != mask.size or not np.array_equal(rows[topic][k - k0][mask], want[mask]):
+                    raise _NotBulk(f"{topic} step {k}: bytes differ from rclpy's")
+        data = [[row.tobytes() for row in rows[topic]] for topic in order]
+        write = writer.write
+        for i, t in enumerate(t_ns[k0:k1].tolist()):
+            for name, column in zip(names, data):
+                write(name, t, column[i])
 
 
 def _parse_set(items: list[str]) -> dict:

@@ -45,9 +45,9 @@ def scenario_file(minutes: float, folder: Path) -> Path:
     second, so an hour stays inside the speed band and the slip is held throughout (a 30 s
     check: RMS slip error 0.0005, 99.9 % adhesion utilisation)."""
     doc = yaml.safe_load((REPO / "config" / "ep07_sec3.yaml").read_text())
-    p = doc["railslip_simulator"]["ros__parameters"]
+    p = doc["/**"]["ros__parameters"]  # its base_params_file is looked up in the config folder
     p["duration_s"] = 60.0 * minutes
-    p["plant"].update(mass_kg=5.0e6, axle_load_n=196200.0)
+    p.setdefault("plant", {}).update(mass_kg=5.0e6, axle_load_n=196200.0)
     path = folder / f"bench_{minutes:g}min.yaml"
     path.write_text(yaml.safe_dump(doc))
     return path
