@@ -36,6 +36,7 @@ from railslip_control.models.nominal_models import NominalModel, slip
 
 LOCK_LOOKAHEAD_S = 0.05  # braking safety: how far ahead the wheel speed is predicted [s]
 LOCK_RATE_FILTER_S = 0.005  # time constant of the filtered wheel-speed rate it uses [s]
+K_SCHEDULE_MAX = 4.0  # the speed-scheduled K (Gains.k_reference_speed_m_s) stays within this x K
 COMMAND_LOWPASS_BOUND = 10.0  # the command low-pass's state is kept within this x torque_max_nm
 
 TRACKING = "tracking"
@@ -374,8 +375,13 @@ class AdaptiveSlipController(SlipLaw):
         if self.settings.velocity_filter_hz > 0.0:
             v_m_s = self._filtered_velocity(v_m_s, dt_s)
         s = slip(omega_rad_s, v_m_s, self.model.wheel_radius_m)
+        g = self.settings
+        k = g.k
+        if g.k_reference_speed_m_s > 0.0 and abs(v_m_s) < g.k_reference_speed_m_s:  # K (v_K/v)^2 below v_K
+            ratio = g.k_reference_speed_m_s / abs(v_m_s)
+            k = min(k * ratio * ratio, K_SCHEDULE_MAX * k)
         e, xi, t_nd, alpha = self.tracking.outer(
-            self.theta, self.settings.k, s, omega_rad_s, v_m_s, accel_m_s2, s_d, s_d_rate_1_s)
+            self.theta, k, s, omega_rad_s, v_m_s, accel_m_s2, s_d, s_d_rate_1_s)
         if self.settings.harmonic_hz > 0.0:  # c_mu's harmonic: T_Nd of (16)/(49) with c_mu + h(t)
             ph = self._harmonic_phase
             h = self.theta_h[0] * math.cos(ph) + self.theta_h[1] * math.sin(ph)

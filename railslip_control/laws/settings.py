@@ -64,6 +64,11 @@ class Gains:
         issue 13; 0, the default, is the law as written): bounds the command's high-frequency
         content, where the torque loop's inversion of the lag amplifies measurement noise and the
         drive cannot follow. See AdaptiveSlipController._shape.
+    k_reference_speed_m_s : float
+        v_K [m/s] (beyond the paper, issue 13; 0, the default, is K as written): below v_K the
+        outer loop uses K (v_K/|v|)^2, at most 4 K. The open-loop slip dynamics past the peak have a
+        pole ~R^2 N dmu/ds/(J v) that grows as the vehicle slows, so a K low enough for sensor noise
+        at speed is too low for a start at low speed (braking from 6 m/s loses the slip with K = 150).
     harmonic_hz : float
         f_h [Hz] (beyond the paper, issue 13; 0, the default, is the law as written): c_mu gets a
         harmonic c_mu + theta_h,c cos(2 pi f_h t) + theta_h,s sin(2 pi f_h t), adapted like c_mu, so
@@ -93,6 +98,7 @@ class Gains:
     velocity_filter_hz: float = 0.0
     filter_rate_margin: float = 0.7
     command_lowpass_hz: float = 0.0
+    k_reference_speed_m_s: float = 0.0
     harmonic_hz: float = 0.0
     gamma_harmonic: float = 1.0
     harmonic_phase_lead_rad: float = 1.4
@@ -110,7 +116,7 @@ class Gains:
              "torque_error_scale_nm", "tau0_s", "gamma0", "filter_rate_margin"),
         )
         check_positive(self, ("sigma", "adaptation_reference_speed_m_s", "velocity_filter_hz", "command_lowpass_hz",
-                              "harmonic_hz", "gamma_harmonic"),
+                              "harmonic_hz", "gamma_harmonic", "k_reference_speed_m_s"),
                        allow_zero=True)
 
     @property

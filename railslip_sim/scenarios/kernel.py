@@ -760,8 +760,9 @@ def coverage(plant, law, estimator=None, supervisor=None) -> str | None:
         name = getattr(law, "name", type(law).__name__)
         return f"law {name} (the kernel has Theorems 1-6, the torque-input variants and pi_slip)"
     gains = getattr(law, "gains", None)
-    if getattr(gains, "harmonic_hz", 0.0) > 0.0 or getattr(gains, "command_lowpass_hz", 0.0) > 0.0:
-        return "c_mu's harmonic or the command low-pass is on (gains.harmonic_hz, gains.command_lowpass_hz)"
+    if any(getattr(gains, name, 0.0) > 0.0 for name in ("harmonic_hz", "command_lowpass_hz", "k_reference_speed_m_s")):
+        return ("c_mu's harmonic, the command low-pass or the speed-scheduled K is on "
+                "(gains.harmonic_hz, gains.command_lowpass_hz, gains.k_reference_speed_m_s)")
     if type(law.model.adhesion) is not AdhesionCurve59:
         return f"the law's adhesion model is {type(law.model.adhesion).__name__}, not eq. (59)"
     if law.command_window is not None:

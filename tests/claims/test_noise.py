@@ -12,7 +12,7 @@ from railslip_control.runtime.parameters import load_params_file
 
 RAW = {"estimator.type": "none"}
 NOISE_GAINS = ("gains.k", "gains.beta", "gains.k_ft", "gains.gamma", "gains.harmonic_hz", "gains.gamma_harmonic",
-               "gains.harmonic_phase_lead_rad")
+               "gains.harmonic_phase_lead_rad", "gains.k_reference_speed_m_s")
 
 
 def noise_tuned(law):
@@ -68,3 +68,16 @@ def test_two_tenths_percent_noise_on_omega_and_v_with_the_harmonic_and_lower_gai
     assert saturated_fraction(traces) <= 0.3
     assert prev.rms_slip_error > 0.0035 and saturated_fraction(prev_traces) > 0.6
     assert clean.rms_slip_error <= 0.0005 and clean.adhesion_utilisation >= 0.999
+
+
+def test_the_noise_tuned_gains_brake_from_6_m_s_only_with_the_speed_scheduled_k():
+    """Braking from 6 m/s at s_d = -0.1: with K = 150 fixed the wheel locks (|s| > 1 within the
+    first second); K (10/v)^2 (gains.k_reference_speed_m_s = 10, at most 4 K) holds it."""
+    tuned = noise_tuned("theorem3")
+    short = {"initial_velocity_m_s": 6.0, "duration_s": 1.5}
+    traces, _, _ = run_case("theorem3", "ep07_sec3_braking.yaml", controller=tuned, scenario_overrides=short)
+    fixed, _, _ = run_case("theorem3", "ep07_sec3_braking.yaml", controller={**tuned, "gains.k_reference_speed_m_s": 0.0},
+                           scenario_overrides=short)
+    after = traces["t_s"] >= 0.5
+    assert np.max(np.abs(traces["slip"][after])) < 0.15
+    assert np.max(np.abs(fixed["slip"][after])) > 1.0

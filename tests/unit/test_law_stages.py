@@ -95,7 +95,7 @@ def test_command_lowpass_restarts_after_a_guard_and_never_exceeds_the_limit():
     assert not math.isfinite(law._command_lp)
 
 
-@pytest.mark.parametrize("stage", [{"harmonic_hz": 2.0}, {"command_lowpass_hz": 30.0}])
+@pytest.mark.parametrize("stage", [{"harmonic_hz": 2.0}, {"command_lowpass_hz": 30.0}, {"k_reference_speed_m_s": 10.0}])
 def test_the_compiled_kernel_leaves_a_law_with_a_stage_on_to_the_readable_loop(stage):
     """The kernel (railslip_sim.scenarios.kernel) has the paper's laws without these stages: a run
     with one on must take the readable loop, or the stage would silently be skipped."""
@@ -104,6 +104,18 @@ def test_the_compiled_kernel_leaves_a_law_with_a_stage_on_to_the_readable_loop(s
 
     plant = EP07Bogie()
     reason = coverage(plant, Theorem3(MODEL, Gains(**stage), LIMITS))
-    assert reason is not None and "harmonic" in reason
+    assert reason is not None and "harmonic" in reason, reason
     plain = coverage(plant, Theorem3(MODEL, Gains(), LIMITS))
     assert plain is None or "harmonic" not in plain
+
+
+@pytest.mark.parametrize("v, factor", [(12.0, 1.0), (10.0, 1.0), (8.0, 1.5625), (5.0, 4.0), (2.0, 4.0)])
+def test_speed_scheduled_k_is_k_times_v_k_over_v_squared_at_most_four_times(v, factor):
+    """Gains.k_reference_speed_m_s = 10: K (10/v)^2 below 10 m/s, at most 4 K; T_Nd of (16) then
+    equals the paper law's with that K."""
+    omega = 1.1 * v / MODEL.wheel_radius_m + 0.01  # s a little above 0.1
+    scheduled = Theorem3(MODEL, Gains(k=150.0, k_reference_speed_m_s=10.0), LIMITS)
+    paper = Theorem3(MODEL, Gains(k=150.0 * factor), LIMITS)
+    scheduled.step(omega, v, 40_000.0, 0.1, DT)
+    paper.step(omega, v, 40_000.0, 0.1, DT)
+    assert scheduled.t_nd == pytest.approx(paper.t_nd, rel=1e-12)
