@@ -428,7 +428,11 @@ def main(args: list[str] | None = None) -> int:
         executor = SingleThreadedExecutor()
         executor.add_node(node)
         if node.hot_loop:  # the inputs on their own wait set, the rest between samples (hot_path.HotLoop)
-            HotLoop(node, executor, lambda: node._subscriptions_in, TICK_S, on_period=node.on_tick).run(stop)
+            hot = HotLoop(node, executor, lambda: node._subscriptions_in, TICK_S, on_period=node.on_tick)
+            try:
+                hot.run(stop)
+            finally:
+                node.get_logger().info(hot.summary())
         else:
             executor.spin_until_future_complete(stop)
         why = stop.result() if stop.done() else "shutdown"

@@ -24,17 +24,31 @@ class SchedulingError(RuntimeError):
     """The scheduling asked for cannot be had; the message says why and what to do."""
 
 
+def _threads() -> list[int]:
+    """The ids of this process's threads (Linux: /proc/self/task); [0] (the calling thread) elsewhere."""
+    try:
+        return sorted(int(t) for t in os.listdir("/proc/self/task"))
+    except OSError:
+        return [0]
+
+
 def apply_scheduling(fifo_priority: int = 0, cpu: int = -1) -> list[str]:
     """Put this process under SCHED_FIFO at ``fifo_priority`` (1..99; 0 = leave it as it is) and
-    pin it to CPU ``cpu`` (-1 = leave it). Returns what was applied, as text for the log."""
+    pin it to CPU ``cpu`` (-1 = leave it). Returns what was applied, as text for the log.
+
+    Linux schedules threads: both settings are applied to every thread the process has now (the
+    middleware's receive and event threads exist once rclpy is initialised, and they wake the
+    node's wait), and threads started later inherit them from their creator."""
     applied = []
+    threads = _threads()
     if cpu >= 0:
         allowed = sorted(os.sched_getaffinity(0))
         if cpu not in allowed:
             raise SchedulingError(f"CPU affinity: CPU {cpu} is not one this process may run on "
                                   f"(allowed: {allowed}); use one of those or -1 (off)")
-        os.sched_setaffinity(0, {cpu})
-        applied.append(f"pinned to CPU {cpu}")
+        for tid in threads:
+            _for_thread(os.sched_setaffinity, tid, {cpu})
+        applied.append(f"pinned to CPU {cpu} ({len(threads)} threads)")
     if fifo_priority:
         lo, hi = os.sched_get_priority_min(os.SCHED_FIFO), os.sched_get_priority_max(os.SCHED_FIFO)
         if not lo <= fifo_priority <= hi:
@@ -47,8 +61,17 @@ def apply_scheduling(fifo_priority: int = 0, cpu: int = -1) -> list[str]:
                 "(e.g. `setcap cap_sys_nice+ep` on the interpreter) or an rtprio limit "
                 "(/etc/security/limits.conf: '@realtime - rtprio 90', then log in again in that group); "
                 "`ulimit -r` shows the current limit. Run with priority 0 (the default) otherwise") from None
-        applied.append(f"SCHED_FIFO priority {fifo_priority}")
+        for tid in threads:
+            _for_thread(os.sched_setscheduler, tid, os.SCHED_FIFO, os.sched_param(fifo_priority))
+        applied.append(f"SCHED_FIFO priority {fifo_priority} ({len(threads)} threads)")
     return applied
+
+
+def _for_thread(call, tid: int, *args) -> None:
+    try:
+        call(tid, *args)
+    except ProcessLookupError:  # the thread ended meanwhile
+        pass
 
 
 @dataclass

@@ -141,6 +141,10 @@ class HotLoop:
             self.taken += 1
             sub.callback(taken[0])
 
+    def summary(self) -> str:
+        return (f"hot loop: {self.taken} messages taken from the input wait set, {self.served} executor "
+                f"callbacks served between samples")
+
     def due(self) -> bool:
         return time.monotonic_ns() >= self._next_ns
 

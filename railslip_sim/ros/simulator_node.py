@@ -388,12 +388,15 @@ def _run(node: SimulatorNode) -> None:
     executor.add_node(node)
     lockstep = node.values["mode"] == "lockstep"
     hot = HotLoop(node, executor, lambda: (node.command_sub,), 0.01, on_period=node.on_lockstep_tick if lockstep else None)
-    if not lockstep:
-        node.run_realtime(hot)
-    elif node.values["exit_when_done"]:
-        hot.run(node.done)
-    if not node.values["exit_when_done"]:
-        hot.run(Future())  # until a signal
+    try:
+        if not lockstep:
+            node.run_realtime(hot)
+        elif node.values["exit_when_done"]:
+            hot.run(node.done)
+        if not node.values["exit_when_done"]:
+            hot.run(Future())  # until a signal
+    finally:
+        node.get_logger().info(hot.summary())
     if node.done.done():
         node.flush()
 

@@ -3,27 +3,33 @@
 ping-pongs that bound it, measured in one run; real time at 1 kHz with and without a CPU hog; and
 lockstep determinism under random process stalls.
 
-    .venv/bin/python tests/bench/bench_dds_lockstep.py [--quick] [--only pingpong,lockstep,...]
+    .venv/bin/python tests/bench/bench_dds_lockstep.py [--quick] [--rounds N] [--only pingpong,lockstep,...]
 
 Sections (each process has a timeout; a ping-pong round trip that gets no answer within 1 s is
 counted as lost and the ping-pong gives up after 5):
 
-- ``pingpong``: two processes, reliable, depth 10, the echo under rclpy's SingleThreadedExecutor
-  (``spin()``), the ping in a ``spin_once`` loop as the simulator's. ``float64``: one
-  std_msgs/Float64 each way (the ceiling of any lockstep loop over DDS in Python here).
-  ``separate``: the messages one lockstep step moves with the separate input topics (7 from the
-  simulator: /clock, 4 sensor topics, desired_slip, ground_truth; 2 back: torque_command,
-  controller_state). ``drive_state``: the same with the bundled input (3 out: /clock,
-  ground_truth, drive_state; 2 back). ``events``: float64 with the echo under
+- ``pingpong``: two processes, reliable, depth 10. The issue's baseline: the echo under rclpy's
+  SingleThreadedExecutor (``spin()``), the ping in an ``rclpy.spin_once`` loop. ``float64``: one
+  std_msgs/Float64 each way (the bare rclpy ping-pong). ``separate``, ``drive_state``, ``lean``: the
+  messages one lockstep step of this benchmark moves (no evaluator, so no ground_truth):
+  ``separate`` 6 from the simulator (/clock, 4 sensor topics, desired_slip) and 2 back
+  (torque_command, controller_state); ``drive_state`` /clock + drive_state, 2 back; ``lean`` one
+  JointState each way (drive_state, torque_command: /clock and controller_state every 10th step
+  add 0.1 + 0.1). ``... hot``: both ends on railslip_msgs_py.ros.hot_path.HotLoop, as the nodes
+  (the ceiling of that loop). ``events``: float64 with the echo under
   rclpy.experimental.EventsExecutor, 20 s timeout (it hung here: reported as such).
 - ``lockstep``: the Sec. 3 run (5 000 steps), simulator + controller only, steps/s from the
-  simulator's log, with the separate topics and with drive_state; ratios to the float64
-  ping-pong and to the ping-pong moving the same messages, all of the same run.
-- ``realtime``: the simulator's real-time mode at real_time_factor 1.0 (1 kHz), drive_state:
-  a 30 s run (s_d switching between +0.1 and -0.1 so that the speed stays in 10-32 m/s), without
-  and with a CPU hog (``python3 -c 'while True: pass'``), and the Sec. 3 run (5 s) with the
-  separate topics and with drive_state. The simulator measures answered %, sample->command
-  latency, its own tick lateness and the slip RMS error.
+  simulator's log: separate topics, drive_state, drive_state with /clock and controller_state
+  every 10th sample (the lean configuration), and the same with the controller's ``hot_loop``
+  false (rclpy's executor); each divided by the float64 ping-pong, by the ping-pong moving the
+  same messages, and by the hot ping-pongs, all of the same round; CPU per step of both nodes.
+- ``realtime``: the simulator's real-time mode at real_time_factor 1.0 (1 kHz): Sec. 3 (5 s) with
+  the separate topics, drive_state and the lean configuration; 30 s of s_d switching between
+  +0.1 and -0.1 (the speed stays in 10-32 m/s) with drive_state and lean, lean with a CPU hog
+  (``python3 -c 'while True: pass'``), lean with both nodes under SCHED_FIFO 50
+  (``realtime.sched_fifo_priority``; needs the privilege), with and without the hog. The
+  simulator measures answered %, sample->command latency, its own tick lateness and the slip
+  RMS error.
 - ``stalls``: N lockstep Sec. 3 runs (drive_state) while another thread stops the controller or
   the simulator at random for 50-500 ms (SIGSTOP/SIGCONT); each run's traces against the offline
   loop at 1e-9.
@@ -58,20 +64,23 @@ from railslip_msgs_py.contract import messages as C
 def joint(n):
     return C.named_vector_msg(0, tuple(f"f{i}" for i in range(n)), [0.0] * n)
 
-SETS = {  # kind -> (ping messages, trigger last; pong messages, trigger first)
+SETS = {  # kind -> (ping messages, trigger last; pong messages, trigger first): what a lockstep step of
+    # the benchmark moves (no evaluator runs, so the simulator sends no ground_truth)
     "float64": ([(Float64, "f64_ping", Float64())], [(Float64, "f64_pong", Float64())]),
     "separate": ([(Clock, "/clock", Clock()), (TwistStamped, "vehicle_velocity", C.vehicle_velocity_msg(0, 1.0)),
                   (AccelStamped, "vehicle_acceleration", C.vehicle_acceleration_msg(0, 1.0)),
                   (Vector3Stamped, "motor_current", C.motor_current_msg(0, 1.0)),
                   (Vector3Stamped, "desired_slip", C.desired_slip_msg(0, 0.1)),
-                  (JointState, "ground_truth", joint(len(C.GROUND_TRUTH_FIELDS))),
                   (JointState, "wheel_speed", C.wheel_speed_msg(0, {"axle_1": 1.0}))],
                  [(JointState, "torque_command", C.torque_command_msg(0, 1.0)),
                   (JointState, "controller_state", joint(len(C.CONTROLLER_STATE_FIELDS)))]),
-    "drive_state": ([(Clock, "/clock", Clock()), (JointState, "ground_truth", joint(len(C.GROUND_TRUTH_FIELDS))),
+    "drive_state": ([(Clock, "/clock", Clock()),
                      (JointState, "drive_state", C.drive_state_msg(0, 1.0, 1.0, 1.0, 1.0, 0.0, 0.1, 0.0))],
                     [(JointState, "torque_command", C.torque_command_msg(0, 1.0)),
                      (JointState, "controller_state", joint(len(C.CONTROLLER_STATE_FIELDS)))]),
+    # /clock and controller_state every 10th step: one JointState each way (+ 0.1 + 0.1)
+    "lean": ([(JointState, "drive_state", C.drive_state_msg(0, 1.0, 1.0, 1.0, 1.0, 0.0, 0.1, 0.0))],
+             [(JointState, "torque_command", C.torque_command_msg(0, 1.0))]),
 }
 SETS["events"] = SETS["float64"]
 """
@@ -124,7 +133,7 @@ import sys, time
 import rclpy
 from railslip_msgs_py.ros.qos import control_qos
 
-kind, n = sys.argv[1], int(sys.argv[2])
+kind, n, hot = sys.argv[1], int(sys.argv[2]), sys.argv[3] == "hot"
 ping, pong = SETS[kind]
 rclpy.init()
 node = rclpy.create_node("bench_ping")
@@ -134,11 +143,22 @@ got = [0]
 def on_answer(_msg):
     got[0] += 1
 
-for i, (t, name, _) in enumerate(pong):
-    node.create_subscription(t, name, on_answer if i == 0 else (lambda m: None), control_qos())
+if hot:  # the simulator's way: a wait set of the answers alone (railslip_msgs_py/ros/hot_path.py)
+    from rclpy.executors import SingleThreadedExecutor
+    from railslip_msgs_py.ros.hot_path import HotCallbackGroup, HotLoop
+    group = HotCallbackGroup()
+subs = [node.create_subscription(t, name, on_answer if i == 0 else (lambda m: None), control_qos(),
+                                 callback_group=group if hot else None) for i, (t, name, _) in enumerate(pong)]
+if hot:
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    loop = HotLoop(node, executor, lambda: subs, 0.01)
+    spin = lambda timeout_sec: loop.wait_once(int(timeout_sec * 1e9))
+else:
+    spin = lambda timeout_sec: rclpy.spin_once(node, timeout_sec=timeout_sec)
 end = time.monotonic() + 20.0
 while not all(p.get_subscription_count() for p, _ in pubs) or not all(node.count_publishers(nm) for _, nm, _ in pong):
-    rclpy.spin_once(node, timeout_sec=0.05)
+    spin(0.05)
     if time.monotonic() > end:
         print("RESULT discovery-timeout"); sys.exit(1)
 time.sleep(0.5)
@@ -151,7 +171,7 @@ def round_trip():
         pub.publish(msg)
     deadline = time.monotonic() + 1.0
     while got[0] < want:
-        rclpy.spin_once(node, timeout_sec=0.1)
+        spin(0.1)
         if time.monotonic() > deadline:
             lost += 1
             got[0] = want  # a late answer would be counted for the next round trip
@@ -215,8 +235,8 @@ def wait_idle(pid: int, timeout_s: float = 60.0) -> tuple[float, float]:
 
 def ping_pong(kind: str, domain: int, n: int, timeout_s: float = 60.0,
               idle_timeout_s: float = 60.0, hot: bool = False) -> tuple[float | None, float, str]:
-    """(round trips/s or None, the echo's CPU us per round trip, note). ``hot``: the echo waits
-    on the hot loop (railslip_msgs_py.ros.hot_path.HotLoop) instead of the executor."""
+    """(round trips/s or None, the echo's CPU us per round trip, note). ``hot``: both ends wait
+    on a hot loop (railslip_msgs_py.ros.hot_path.HotLoop) instead of rclpy's executor."""
     env = _env(domain)
     echo = subprocess.Popen([sys.executable, "-c", ECHO, kind, "hot" if hot else "executor"], env=env,
                             stdout=subprocess.DEVNULL,
@@ -225,7 +245,8 @@ def ping_pong(kind: str, domain: int, n: int, timeout_s: float = 60.0,
     try:
         c0, idle = wait_idle(echo.pid, idle_timeout_s)
         t0 = time.monotonic()
-        out = subprocess.run([sys.executable, "-c", PING, kind, str(n)], env=env, capture_output=True, text=True,
+        out = subprocess.run([sys.executable, "-c", PING, kind, str(n), "hot" if hot else "executor"], env=env,
+                             capture_output=True, text=True,
                              timeout=timeout_s).stdout
         if echo.poll() is None:
             cpu = (cpu_s(echo.pid) - c0 - idle * (time.monotonic() - t0)) / (n + 50) * 1e6
@@ -306,8 +327,16 @@ def scenario_file(tmp: Path, name: str, **extra) -> Path:
     return path
 
 
-# fewer messages per step: /clock and controller_state every 10th sample (the stamps carry the time)
-LEAN = (("drive_state, /clock + controller_state every 10th", ("state_publish_every:=10",), ("clock_publish_every:=10",)),)
+# the lockstep rows: (name, inputs, the ping-pong moving the same messages, controller args, simulator args)
+LEAN_CTL, LEAN_SIM = ("state_publish_every:=10",), ("clock_publish_every:=10",)  # the stamps carry the time
+LOCKSTEP = (("separate topics", "separate", "separate", (), ()),
+            ("drive_state", "drive_state", "drive_state", (), ()),
+            ("drive_state, /clock + controller_state every 10th", "drive_state", "lean", LEAN_CTL, LEAN_SIM),
+            ("... the same, controller hot_loop false", "drive_state", "lean", LEAN_CTL + ("hot_loop:=false",),
+             LEAN_SIM))
+# the ping-pongs: (name, message set, both ends on a hot loop)
+PINGS = (("float64", "float64", False), ("separate", "separate", False), ("drive_state", "drive_state", False),
+         ("lean", "lean", False), ("float64 hot", "float64", True), ("lean hot", "lean", True))
 
 SWITCHING_30S = {"duration_s": 30.0,
                  "slip_profile_t_s": [0.0, 6.0, 7.0, 11.0, 12.0, 18.0, 19.0, 23.0, 24.0, 30.0],
@@ -351,6 +380,7 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--quick", action="store_true", help="fewer round trips, 10 s real-time run, 3 stalled runs")
     parser.add_argument("--only", default="pingpong,lockstep,realtime,stalls")
+    parser.add_argument("--rounds", type=int, default=None, help="ping-pong + lockstep rounds (default 3, quick 1)")
     parser.add_argument("--domains", default="51-60", help="ROS domains to use, FIRST-LAST")
     args = parser.parse_args()
     first, last = (int(x) for x in args.domains.split("-"))
@@ -360,7 +390,7 @@ def main() -> int:
     n = 1000 if args.quick else 3000
     load = os.getloadavg()
     print(f"load average at start: {load[0]:.2f} {load[1]:.2f} {load[2]:.2f} ({os.cpu_count()} CPUs)", flush=True)
-    rounds = 1 if args.quick else 3
+    rounds = args.rounds or (1 if args.quick else 3)
     with tempfile.TemporaryDirectory() as tmp_name:
         tmp = Path(tmp_name)
         if only & {"pingpong", "lockstep"}:
@@ -369,57 +399,59 @@ def main() -> int:
             for r in range(rounds):
                 ping: dict[str, float | None] = {}
                 echo_cpu: dict[str, float] = {}
-                for kind in ("float64", "separate", "drive_state"):
-                    rate, echo_cpu[kind], note = ping_pong(kind, next(domains), n)
-                    ping[kind] = rate
-                    print(f"[round {r + 1}] ping-pong {kind:12s}: {rate or 0:8.0f} round trips/s, echo CPU "
-                          f"{echo_cpu[kind]:5.0f} us per round trip ({note})", flush=True)
+                for name, kind, hot in PINGS:
+                    rate, echo_cpu[name], note = ping_pong(kind, next(domains), n, hot=hot)
+                    ping[name] = rate
+                    ratios.setdefault(f"ping-pong {name} round trips/s", []).append(rate or float("nan"))
+                    print(f"[round {r + 1}] ping-pong {name:12s}: {rate or 0:8.0f} round trips/s, echo CPU "
+                          f"{echo_cpu[name]:5.0f} us per round trip ({note})", flush=True)
                 if "lockstep" not in only:
                     continue
-                for inputs, ctl_args, sim_args in (("separate", (), ()), ("drive_state", (), ()), *LEAN):
-                    log, ctl_cpu = closed_loop(next(domains), REPO / "config/ep07_sec3.yaml", inputs.split(",")[0],
+                for name, inputs, same, ctl_args, sim_args in LOCKSTEP:
+                    log, ctl_cpu = closed_loop(next(domains), REPO / "config/ep07_sec3.yaml", inputs,
                                                controller=ctl_args, simulator=sim_args)
                     rate = steps_per_s(log)
                     if rate is None:
-                        print(f"[round {r + 1}] lockstep {inputs}: no result\n{log[-1500:]}", flush=True)
+                        print(f"[round {r + 1}] lockstep {name}: no result\n{log[-1500:]}", flush=True)
                         continue
-                    f64, same = ping.get("float64"), ping.get(inputs.split(",")[0])
-                    a = rate / f64 if f64 else float("nan")
-                    b = rate / same if same else float("nan")
-                    ratios.setdefault(f"{inputs} / float64", []).append(a)
-                    ratios.setdefault(f"{inputs} / {inputs.split(",")[0]} ping-pong", []).append(b)
-                    ratios.setdefault(f"{inputs} steps/s", []).append(rate)
                     ctl_us = ctl_cpu / 5000 * 1e6
-                    ratios.setdefault(f"{inputs} controller CPU us/step", []).append(ctl_us)
-                    echo_us = echo_cpu[inputs.split(",")[0]]
-                    ratios.setdefault(f"{inputs} controller CPU / echo CPU of the {inputs.split(",")[0]} ping-pong", []).append(
-                        ctl_us / echo_us)
-                    print(f"[round {r + 1}] lockstep Sec. 3, {inputs:11s}: {rate:6.0f} steps/s = {a:.2f} x float64 "
-                          f"ping-pong, {b:.2f} x the {inputs.split(",")[0]} ping-pong; CPU per step: controller {ctl_us:.0f} us "
-                          f"({ctl_us / echo_us:.2f} x the echo's), simulator {simulator_cpu_us(log):.0f} us",
-                          flush=True)
+                    row = {"steps/s": rate, "controller CPU us/step": ctl_us,
+                           "simulator CPU us/step": simulator_cpu_us(log),
+                           "/ float64 ping-pong": rate / (ping["float64"] or float("nan")),
+                           f"/ {same} ping-pong (same messages)": rate / (ping[same] or float("nan")),
+                           "/ float64 hot ping-pong": rate / (ping["float64 hot"] or float("nan")),
+                           "controller CPU / echo CPU (same messages)": ctl_us / echo_cpu[same]}
+                    if same == "lean":
+                        row["/ lean hot ping-pong"] = rate / (ping["lean hot"] or float("nan"))
+                    for key, value in row.items():
+                        ratios.setdefault(f"lockstep {name}: {key}", []).append(value)
+                    print(f"[round {r + 1}] lockstep Sec. 3, {name}: " + ", ".join(
+                        f"{key} {value:.2f}" if key.startswith("/") or "CPU /" in key else f"{key} {value:.0f}"
+                        for key, value in row.items()), flush=True)
             if "pingpong" in only:
                 rate, _, note = ping_pong("events", next(domains), 300, timeout_s=20.0, idle_timeout_s=5.0)
                 print(f"ping-pong events (EventsExecutor echo): "
                       f"{'%.0f round trips/s' % rate if rate else 'no result'} ({note})", flush=True)
             for name, values in ratios.items():
-                print(f"median of {len(values)} rounds, lockstep {name}: {statistics.median(values):.2f} "
+                print(f"median of {len(values)} rounds, {name}: {statistics.median(values):.2f} "
                       f"(rounds: {', '.join(f'{v:.2f}' for v in values)})", flush=True)
         if "realtime" in only:
             long_run = scenario_file(tmp, "switching", **{**SWITCHING_30S, **({"duration_s": 10.0} if args.quick else {})})
             span = "10" if args.quick else "30"
-            pinned = (("realtime.cpu:=1",), ("realtime.cpu:=0",))  # controller, simulator
-            lean = LEAN[0][1:]
-            runs = [("Sec. 3 (5 s), separate", REPO / "config/ep07_sec3.yaml", "separate", False, ((), ())),
-                    ("Sec. 3 (5 s), drive_state", REPO / "config/ep07_sec3.yaml", "drive_state", False, ((), ())),
+            fifo = (("realtime.sched_fifo_priority:=50",), ("realtime.sched_fifo_priority:=50",))
+            lean = (LEAN_CTL, LEAN_SIM)
+            lean_fifo = (LEAN_CTL + fifo[0], LEAN_SIM + fifo[1])
+            sec3 = REPO / "config/ep07_sec3.yaml"
+            runs = [("Sec. 3 (5 s), separate topics", sec3, "separate", False, ((), ())),
+                    ("Sec. 3 (5 s), drive_state", sec3, "drive_state", False, ((), ())),
+                    ("Sec. 3 (5 s), drive_state, /clock + controller_state every 10th", sec3, "drive_state", False,
+                     lean),
                     (f"switching s_d ({span} s), drive_state", long_run, "drive_state", False, ((), ())),
-                    (f"switching s_d ({span} s), drive_state, CPU hog", long_run, "drive_state", True, ((), ())),
-                    (f"switching s_d ({span} s), drive_state, nodes pinned to CPUs 1 and 0", long_run, "drive_state",
-                     False, pinned),
-                    (f"switching s_d ({span} s), drive_state, /clock and controller_state every 10th sample", long_run,
-                     "drive_state", False, lean),
-                    (f"switching s_d ({span} s), drive_state, /clock and controller_state every 10th sample, CPU hog",
-                     long_run, "drive_state", True, lean)]
+                    (f"switching s_d ({span} s), lean", long_run, "drive_state", False, lean),
+                    (f"switching s_d ({span} s), lean, CPU hog", long_run, "drive_state", True, lean),
+                    (f"switching s_d ({span} s), lean, SCHED_FIFO 50", long_run, "drive_state", False, lean_fifo),
+                    (f"switching s_d ({span} s), lean, SCHED_FIFO 50, CPU hog", long_run, "drive_state", True,
+                     lean_fifo)]
             for name, scenario, inputs, hog, (ctl_args, sim_args) in runs:
                 hog_proc = subprocess.Popen([sys.executable, "-c", "while True: pass"]) if hog else None
                 try:

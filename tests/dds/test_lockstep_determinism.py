@@ -3,7 +3,10 @@
 while the node processes are stalled at random (SIGSTOP/SIGCONT 50-500 ms, as a loaded machine
 stalls them), and with a desired-slip profile taken at the trigger's stamp in every step."""
 
+import re
+
 import numpy as np
+import pytest
 import yaml
 from cases import CONFIG, run_case
 from ros_harness import next_domain_id
@@ -31,10 +34,26 @@ def assert_equals_offline(traces, **scenario_overrides):
     np.testing.assert_allclose(traces["c_mu"], offline["c_mu"], rtol=0, atol=1e-9)
 
 
-def test_lockstep_with_the_drive_state_topic_equals_offline(tmp_path):
+def hot_loop_taken(run_dir, node: str) -> int:
+    """How many messages the node's hot loop took (its last log line; railslip_msgs_py/ros/hot_path.py)."""
+    match = re.search(r"hot loop: (\d+) messages taken", (run_dir / f"{node}.log").read_text())
+    return int(match.group(1)) if match else -1
+
+
+@pytest.mark.parametrize("hot_loop", [True, False])
+def test_lockstep_with_the_drive_state_topic_equals_offline(tmp_path, hot_loop):
+    """On the hot loop (the default: both nodes wait on their 1 kHz subscription alone, the
+    controller serves its services and watchdog between samples) and on rclpy's executor
+    (``hot_loop: false``): every sample answered, the same traces as the offline loop."""
     traces, _ = run_ros(scenario(tmp_path), CONFIG / "ep07_theorem3.yaml", tmp_path / "run", record=False,
-                        inputs="drive_state", domain_id=next_domain_id())
+                        inputs="drive_state", domain_id=next_domain_id(),
+                        controller_overrides=(f"hot_loop:={str(hot_loop).lower()}",))
     assert_equals_offline(traces)
+    # the simulator's hot loop took every answer (STEPS, and the watchdog's, if any); the
+    # controller's took every drive_state (and the /clock samples), or none on the executor
+    assert hot_loop_taken(tmp_path / "run", "simulator") >= STEPS
+    taken = hot_loop_taken(tmp_path / "run", "controller")
+    assert taken >= STEPS if hot_loop else taken == -1
 
 
 def test_lockstep_equals_offline_while_the_nodes_are_stalled(tmp_path):

@@ -44,7 +44,7 @@ except SchedulingError as exc:
 
 def test_sched_fifo_without_the_privilege_says_why_and_how_to_get_it():
     if os.geteuid() != 0 and resource.getrlimit(resource.RLIMIT_RTPRIO)[0] >= 10:
-        assert apply_scheduling(fifo_priority=10) == ["SCHED_FIFO priority 10"]  # this user may
+        assert apply_scheduling(fifo_priority=10)[0].startswith("SCHED_FIFO priority 10")  # this user may
         os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
         return
     proc = subprocess.run([sys.executable, "-c", UNPRIVILEGED], capture_output=True, text=True,
@@ -68,3 +68,32 @@ def test_loop_stats_count_answers_by_stamp():
     assert f["latency_p50_ms"] == pytest.approx(0.2) and f["overrun_periods"] == 2
     assert f["lateness_max_ms"] == pytest.approx(2.5)
     assert "answered in time 80.00 %" in stats.summary()
+
+
+PINNED = """
+import os, sys, threading, time
+from railslip_control.runtime.realtime import apply_scheduling
+started = threading.Event()
+threading.Thread(target=lambda: (started.set(), time.sleep(30)), daemon=True).start()  # as the DDS threads
+started.wait()
+print(apply_scheduling(cpu=0) + (apply_scheduling(fifo_priority=1) if os.geteuid() == 0 else []))
+for tid in os.listdir("/proc/self/task"):
+    tid = int(tid)
+    print(tid, sorted(os.sched_getaffinity(tid)), os.sched_getscheduler(tid))
+"""
+
+
+def test_scheduling_applies_to_every_thread_the_process_has():
+    """Linux schedules threads: the middleware's threads, started by rclpy.init before the node
+    applies its options, wake the node's wait, so they are pinned (and FIFO) too, not the
+    calling thread alone. In a child process: this one keeps its scheduling."""
+    proc = subprocess.run([sys.executable, "-c", PINNED], capture_output=True, text=True,
+                          env=dict(os.environ, PYTHONPATH=str(REPO)), timeout=60)
+    assert proc.returncode == 0, proc.stderr
+    lines = proc.stdout.splitlines()
+    threads = [line.split(" ", 1) for line in lines[1:]]
+    assert len(threads) >= 2 and f"pinned to CPU 0 ({len(threads)} threads)" in lines[0]
+    fifo = os.geteuid() == 0
+    for _, rest in threads:
+        assert rest.startswith("[0]"), lines
+        assert rest.endswith(str(os.SCHED_FIFO) if fifo else str(os.SCHED_OTHER)), lines
