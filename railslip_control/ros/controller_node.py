@@ -22,8 +22,16 @@ With ``autostart: true`` (default) the node configures itself at start and activ
 ``start_enabled`` is true, as the unmanaged node did. ``~/enable`` (std_srvs/SetBool) is kept as an
 alias: true = activate, false = deactivate.
 
-Signals: SIGINT and SIGTERM publish one last 0 N m command (stamped with the node clock) while the
-ROS context is still up, wait for it to be acknowledged, and exit 0.
+Several axles (``joints: [axle_1, .., axle_N]``; empty: the one ``axle_joint``, the single-axle
+node as before): one ControllerCore per joint under the one lifecycle, one ``wheel_speed``
+JointState in (each core takes its joint by name, with ``torque_input: joint_effort`` its motor
+torque from ``effort``) and one ``torque_command`` JointState out per sample with every joint that
+answered it; the vehicle's inputs go to every core. A bad input of one joint holds that joint
+alone (docs/contract.md, "Several axles"). The driver's demand comes from ``demand.torque_nm`` or,
+``demand.source: topic``, from ``traction_demand`` (effort per joint).
+
+Signals: SIGINT and SIGTERM publish one last 0 N m command (stamped with the node clock, every
+joint) while the ROS context is still up, wait for it to be acknowledged, and exit 0.
 """
 
 from __future__ import annotations

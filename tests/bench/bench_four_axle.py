@@ -9,8 +9,12 @@ that travel between machines; the absolute rates depend on the load others put o
 
 ``--dds``: lockstep over DDS, alternating in each round: the single-axle Sec. 3 loop (controller +
 simulator nodes, ``drive_state`` and the separate topics; tests/bench/bench_dds_lockstep.py's
-``closed_loop``) and the four-axle vehicle in both layouts (railslip_sim.ros.four_axle_lockstep),
-steps/s each and the ratio to the single-axle ``drive_state`` figure of the same round.
+``closed_loop``) and the four-axle vehicle in both layouts with the product's lifecycle controller
+node (one ControllerCore per joint): against the measuring simulator of
+railslip_sim.ros.four_axle_lockstep, and as the main job runs it, against the product's simulator
+node (``plant_type: four_axle``, with its ground_truth to the job's monitor;
+railslip_sim.ros.four_axle_experiment); steps/s each and the ratio to the single-axle
+``drive_state`` figure of the same round.
 """
 
 from __future__ import annotations
@@ -69,6 +73,7 @@ def dds(rounds: int, steps: int, domains: tuple[int, int]) -> None:
     sys.path.insert(0, str(Path(__file__).resolve().parent))
     from bench_dds_lockstep import closed_loop, steps_per_s
 
+    from railslip_sim.ros.four_axle_experiment import run_four_axle_ros
     from railslip_sim.ros.four_axle_lockstep import run_layout
 
     rows: dict[str, list[float]] = {}
@@ -82,6 +87,13 @@ def dds(rounds: int, steps: int, domains: tuple[int, int]) -> None:
             for layout in ("n_axle", "per_axle"):
                 data = run_layout(layout, "dry_full", steps, Path(tmp) / f"{layout}.npz", domains[1])
                 got[f"four axles, {layout}"] = steps / float(data["wall_s"])
+            scenario = Path(tmp) / "four_axle.yaml"
+            scenario.write_text("/**:\n  ros__parameters:\n    base_params_file: four_axle/dry_full.yaml\n"
+                                f"    duration_s: {steps * 1e-3}\n")
+            for layout in ("n_axle", "per_axle"):
+                _, _, wall = run_four_axle_ros(scenario, CONFIG / "four_axle" / "controller.yaml",
+                                               Path(tmp) / f"main_{layout}_{r}", layout, domains[1])
+                got[f"four axles, {layout}, simulator node"] = steps / wall
             base = got["single axle, drive_state"]
             for k, v in got.items():
                 rows.setdefault(k, []).append(v)
