@@ -24,6 +24,7 @@ of omega and v respectively (they oppose motion).
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field
 from typing import Protocol
@@ -83,7 +84,7 @@ class NominalModel:
         ):
             raise ValueError(f"NominalModel.normal_force_n must be > 0, got {self.normal_force_n!r}")
 
-    @property
+    @functools.cached_property  # read in every control step (xi_f); the dataclass is frozen
     def n0(self) -> float:
         """N_0 [N]: the given nominal normal force, or M g."""
         if self.normal_force_n is not None:
@@ -120,7 +121,7 @@ def xi_f_slip(
     r, j, m = model.wheel_radius_m, model.wheel_inertia_kg_m2, model.mass_kg
     inv_v = 1.0 / v_m_s
     return (
-        -inv_v * (r * r / j + (s + 1.0) / m) * model.n0 * model.mu0(s),
+        -inv_v * (r * r / j + (s + 1.0) / m) * model.n0 * model.adhesion.mu(s),  # mu_0(s) of (8)
         -r / j * inv_v * model.friction_torque0(omega_rad_s),
         (s + 1.0) / m * inv_v * model.resistance_force0(v_m_s),
     )
@@ -137,7 +138,7 @@ def xi_f_slip_velocity(
     """
     r, j, m = model.wheel_radius_m, model.wheel_inertia_kg_m2, model.mass_kg
     return (
-        (-r * r / j - 1.0 / m) * model.n0 * model.mu0(s),
+        (-r * r / j - 1.0 / m) * model.n0 * model.adhesion.mu(s),  # mu_0(s) of (8)
         -r / j * model.friction_torque0(omega_rad_s),
         model.resistance_force0(v_m_s) / m,
     )

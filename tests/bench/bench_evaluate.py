@@ -1,24 +1,23 @@
 # SPDX-License-Identifier: Apache-2.0
 """Evaluating an hour of 1 kHz data: ``evaluate`` (bulk decoding) against reading every message raw.
 
-    .venv/bin/python tests/bench/bench_evaluate.py [--minutes 60] [--dir /tmp/railslip_bench]
+    .venv/bin/python tests/bench/bench_evaluate.py [--minutes 60] [--dir /tmp/railslip_bench] [--delete]
 
-The bag is real, not scaled: ``--minutes`` of 1 kHz data, every message as the offline runner
-wrote it (``python -m railslip_sim.scenarios.experiment --bag``: one message per topic and step,
-serialised by rclpy as the nodes publish them), a heavy train accelerating at s_d = 0.1 (see
-``scenario_file``). On this shared 2-core machine the runner needs far longer than an hour for an
-hour, so by default it runs ``--run-minutes 1`` and the bag holds that run 60 times over with its
-log times and header stamps shifted on (``repeated_bag``): same message count, sizes, layout and
-file structure as one long run; the values repeat every minute. ``--run-minutes 60`` writes a
-single run instead. Bags are written once under ``--dir`` and reused (~3-4 GB per hour; never
-commit them).
+The bag is real, not scaled: ``--minutes`` of 1 kHz data written by the offline runner in one run
+(``python -m railslip_sim.scenarios.experiment --bag``: the compiled closed-loop kernel, then
+write_run_bag through the project's BagWriter, one message per topic and step, each topic's
+messages serialised as rclpy serialises them), a heavy train accelerating at s_d = 0.1 (see
+``scenario_file``). ``--run-minutes 1`` instead repeats a 1 min run 60 times with its log times and
+header stamps shifted on (``repeated_bag``, the figure of an earlier round). Bags are written once
+under ``--dir`` and reused (~3-4 GB per hour; check the free space; never commit them;
+``--delete`` removes them at the end).
 
 Then, in this one run, on that bag:
 - ``evaluate``: ``traces_from_bag`` + ``run_metrics``, the path ``ros2 run railslip evaluate`` takes;
 - reading every message raw (no deserialisation) with rosbags ``AnyReader``, mcap's
   ``StreamReader`` and mcap's ``make_reader(...).iter_messages()``: what any evaluation that looks
   at every message costs at least;
-- on the runner's own (short) bag: the bulk path against the message-by-message evaluation;
+- on a 1 min runner bag: the bulk path against the message-by-message evaluation;
 - ``--make-reader``: also mcap's ``make_reader`` (the slowest of the three, ~10 min per hour here).
 The machine is shared: absolute times are noisy; the ratios of this one run are the figures.
 """
@@ -155,22 +154,26 @@ def evaluate(bag: Path, per_message: bool = False):
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--minutes", type=int, default=60, help="length of the evaluated bag")
-    parser.add_argument("--run-minutes", type=float, default=1.0,
-                        help="length of the runner's own run the bag repeats (= --minutes: no repetition)")
+    parser.add_argument("--run-minutes", type=float, default=None,
+                        help="length of the runner's run the bag repeats (default --minutes: one run, no repetition)")
     parser.add_argument("--dir", type=Path, default=Path(os.environ.get("RAILSLIP_BENCH_DIR", "/tmp/railslip_bench")))
     parser.add_argument("--make-reader", action="store_true", help="also time mcap's make_reader (the slowest)")
+    parser.add_argument("--delete", action="store_true", help="delete the bags written under --dir at the end")
     args = parser.parse_args()
-    source = runner_bag(args.run_minutes, args.dir)
-    times = round(args.minutes / args.run_minutes)
+    run_minutes = args.minutes if args.run_minutes is None else args.run_minutes
+    source = runner_bag(run_minutes, args.dir)
+    times = round(args.minutes / run_minutes)
     bag = source if times == 1 else repeated_bag(source, times, args.dir)
     size = sum(p.stat().st_size for p in bag.iterdir())
     hours = args.minutes / 60.0
+    print(f"load average {' '.join(f'{x:.1f}' for x in os.getloadavg())} (2 cores)")
     print(f"bag: {bag}, {size / 1e9:.2f} GB, {args.minutes:g} min of 1 kHz data"
-          + (f" ({times} x the runner's {args.run_minutes:g} min)" if times > 1 else ""))
-    t_small, _ = timed(lambda: evaluate(source))  # also warms the imports
-    t_small, _ = timed(lambda: evaluate(source))
-    t_slow, _ = timed(lambda: evaluate(source, per_message=True))
-    print(f"on the runner's {args.run_minutes:g} min: bulk {t_small:.2f} s, message by message {t_slow:.2f} s "
+          + (f" ({times} x the runner's {run_minutes:g} min)" if times > 1 else " in one run of the offline runner"))
+    small = runner_bag(1.0, args.dir)
+    t_small, _ = timed(lambda: evaluate(small))  # also warms the imports
+    t_small, _ = timed(lambda: evaluate(small))
+    t_slow, _ = timed(lambda: evaluate(small, per_message=True))
+    print(f"on a 1 min runner bag: bulk {t_small:.2f} s, message by message {t_slow:.2f} s "
           f"({t_slow / t_small:.1f} x the bulk path)")
     wall, (metrics, steps) = timed(lambda: evaluate(bag))
     print(f"evaluate (bulk)        : {wall:7.1f} s for {steps} steps -> {wall / hours:6.1f} s per hour "
@@ -181,6 +184,12 @@ def main() -> int:
     for name, fn in readers:
         t, n = timed(lambda fn=fn: fn(bag))
         print(f"{name:<23}: {t:7.1f} s for {n} messages -> evaluate takes {wall / t:.3f} x this")
+    print(f"load average {' '.join(f'{x:.1f}' for x in os.getloadavg())} (2 cores)")
+    if args.delete:
+        import shutil
+
+        for path in {source.parent, bag.parent, small.parent}:
+            shutil.rmtree(path, ignore_errors=True)
     return 0
 
 

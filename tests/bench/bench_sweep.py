@@ -5,10 +5,11 @@ the same cases run one after another in this process (the baseline, measured in 
     .venv/bin/python tests/bench/bench_sweep.py [--cases 1000] [--serial 10] [--workers N]
 
 Cases: the Sec. 3 run (5 s, Theorem 3) with K on a grid and the torque lag, mass and noise seed
-drawn (Monte-Carlo), as ``config/sweeps/ep07_gain_and_adhesion.yaml`` does. The issue's target is
->= 5 000 x real time aggregate for 1 000 such cases on this 2-core machine; what stands in the way
-is the speed of one offline run (see docs/benchmarks.md), not the engine. The machine is shared:
-absolute figures are noisy; the ratio to the serial baseline is the engine's own figure.
+drawn (Monte-Carlo), as ``config/sweeps/ep07_gain_and_adhesion.yaml`` does, with the shipped
+Theorem 3 pipeline (Kalman stage on): the compiled closed-loop kernel runs each case. The issue's
+target is >= 5 000 x real time aggregate for 1 000 such cases on this 2-core machine. The machine
+is shared: absolute figures are noisy; the ratio to the serial baseline is the engine's own figure,
+and the serial CPU figure what one core does.
 """
 
 from __future__ import annotations
@@ -41,6 +42,7 @@ def sweep_file(cases: int, folder: Path) -> Path:
 
 def main() -> int:
     from railslip_sim.evaluation import sweep as S
+    from railslip_sim.evaluation.engine import dask_client, run_tasks
 
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--cases", type=int, default=1000)
@@ -51,21 +53,28 @@ def main() -> int:
         loaded = S.load_sweep(sweep_file(args.cases, Path(tmp)))
         cases = loaded.cases[:args.cases]
         sweep = S.Sweep(loaded.name, loaded.source, cases, loaded.swept, loaded.plot_metrics)
-        started = time.perf_counter()
+        S.run_sweep_case(cases[0])  # imports and the compiled kernel loaded (or compiled) here first
+        started, cpu = time.perf_counter(), time.process_time()
         serial = [S.run_sweep_case(case) for case in cases[:args.serial]]
-        t_serial = time.perf_counter() - started
+        t_serial, cpu_serial = time.perf_counter() - started, time.process_time() - cpu
         rate_serial = sum(r["simulated_s"] for r in serial) / t_serial
+        rate_cpu = sum(r["simulated_s"] for r in serial) / cpu_serial
         started = time.perf_counter()
-        outcomes = S.run_sweep(sweep, workers=args.workers)
+        with dask_client(workers=args.workers) as client:
+            t_start = time.perf_counter() - started
+            outcomes = run_tasks(S.run_sweep_case, sweep.cases, client)
         t_dask = time.perf_counter() - started
     ok = [o.value for o in outcomes if o.ok]
     simulated = sum(r["simulated_s"] for r in ok)
-    rate = simulated / t_dask
+    rate, rate_run = simulated / t_dask, simulated / (t_dask - t_start)
     workers = args.workers or os.cpu_count()
-    print(f"serial, in this process : {len(serial)} cases, {rate_serial:8.1f} x real time")
+    print(f"load average {' '.join(f'{x:.1f}' for x in os.getloadavg())} ({os.cpu_count()} cores)")
+    print(f"serial, in this process : {len(serial)} cases, {rate_serial:8.1f} x real time "
+          f"({rate_cpu:.1f} x per CPU second)")
     print(f"local Dask cluster ({workers}) : {len(cases)} cases ({len(cases) - len(ok)} failed) of 5 s in "
-          f"{t_dask:.1f} s (cluster start included): {rate:8.1f} x real time aggregate = "
-          f"{rate / rate_serial:.2f} x the serial baseline (target: >= 5000 x real time)")
+          f"{t_dask:.1f} s, {t_start:.1f} s of it the cluster's start: {rate:8.1f} x real time aggregate = "
+          f"{rate / rate_serial:.2f} x the serial baseline; without the start {rate_run:.1f} x = "
+          f"{rate_run / rate_serial:.2f} x (target: >= 5000 x real time)")
     return 0
 
 
