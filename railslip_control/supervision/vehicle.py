@@ -244,11 +244,13 @@ class VehicleSettings:
     coordinator: CoordinatorSettings | None = None
     redistribute: bool = False
     slip_scale: tuple[float, ...] | None = None  # s_d,i = slip_scale[i] s_d (None: all 1)
+    braking_slip_scale: tuple[float, ...] | None = None  # the same for s_d < 0 (None: slip_scale)
 
     def __post_init__(self) -> None:
-        if self.slip_scale is not None:
-            object.__setattr__(self, "slip_scale", tuple(float(x) for x in self.slip_scale))
-            check_positive(self, ("slip_scale",))
+        for name in ("slip_scale", "braking_slip_scale"):
+            if getattr(self, name) is not None:
+                object.__setattr__(self, name, tuple(float(x) for x in getattr(self, name)))
+                check_positive(self, (name,))
 
 
 class VehicleController:
@@ -304,6 +306,8 @@ class VehicleController:
         v_min = self.laws[0].limits.v_min_m_s
         out = []
         scale = self.settings.slip_scale
+        if s_d < 0.0 and self.settings.braking_slip_scale is not None:
+            scale = self.settings.braking_slip_scale
         if scale is not None and len(scale) != n:
             raise ValueError(f"VehicleSettings.slip_scale: need {n} values, got {len(scale)}")
         for i, law in enumerate(self.laws):

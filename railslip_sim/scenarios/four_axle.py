@@ -107,10 +107,12 @@ VEHICLE_CONTROLS: dict[str, VehicleSettings | None] = {
     "supervisor+coordinator": VehicleSettings(supervisor=VEHICLE_SUPERVISOR, coordinator=CoordinatorSettings()),
     "coordinated": VehicleSettings(supervisor=VEHICLE_SUPERVISOR, fast_cut=FastCutSettings(),
                                    coordinator=CoordinatorSettings(), redistribute=True),
-    # the leading axle runs on the rising side (s_d,1 = 0.62 s_d): the margin its bound needs at tau = 0.3 s
+    # the leading axle runs on the rising side (s_d,1 = 0.62 s_d in traction, 0.5 s_d in braking, where
+    # it carries the most load): the margin its bound needs at tau = 0.3 s (docs/four_axle.md)
     "coordinated+lead_margin": VehicleSettings(supervisor=VEHICLE_SUPERVISOR, fast_cut=FastCutSettings(),
                                                coordinator=CoordinatorSettings(), redistribute=True,
-                                               slip_scale=(0.62, 1.0, 1.0, 1.0)),
+                                               slip_scale=(0.62, 1.0, 1.0, 1.0),
+                                               braking_slip_scale=(0.5, 1.0, 1.0, 1.0)),
 }
 
 TRACE_AXLE_FIELDS = ("slip", "torque_nm", "torque_command_nm", "demand_nm", "law_nm", "limiting",

@@ -416,3 +416,15 @@ def test_the_fast_cut_keeps_the_leading_axle_at_part_demand_on_the_wet_edge():
     # before the edge (t < 1.3 s) the demand is applied as given: the cut never acted there
     early = cut["t_s"] < 1.3
     np.testing.assert_array_equal(cut["torque_command_nm"][early], plain["torque_command_nm"][early])
+
+
+def test_braking_into_the_wet_patch_turns_the_leading_wheel_backwards_unless_it_keeps_its_margin():
+    """omega v >= 0 (1 + s >= 0): the plain laws let axle 1 lock and reverse at the wet edge in
+    braking (even the bang-bang bound does); with the braking margin s_d,1 = 0.5 s_d no wheel turns
+    backwards and no axle is lost."""
+    sc = replace(F.SCENARIOS["braking_wet_patch"], duration_s=2.0)
+    plain, _ = F.run_four_axle(sc)
+    margin, _ = F.run_four_axle(sc, vehicle=F.VEHICLE_CONTROLS["coordinated+lead_margin"])
+    assert np.min(1.0 + plain["slip"][:, 0]) < 0.0
+    assert np.min(1.0 + margin["slip"]) > 0.5
+    assert np.all(np.max(np.abs(margin["slip"]), axis=0) < F.LOST_SLIP)
