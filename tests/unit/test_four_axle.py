@@ -353,12 +353,16 @@ def test_the_coordinator_keeps_the_trailing_axle_at_the_wet_edge_and_the_leader_
 
 def test_with_the_leading_axle_margin_no_axle_is_lost_at_the_wet_edge():
     """The leading axle on the rising side (s_d,1 = 0.62 s_d): its bound falls below 0.5 and the
-    coordinated control keeps all four axles; with s_d,1 = s_d (the margin off) axle 1 is lost."""
+    coordinated control keeps all four axles; with s_d,1 = s_d (the margin off) axle 1 is lost,
+    without the coordinator axle 2."""
     margin, _ = F.run_four_axle(WET_EDGE, vehicle=F.VEHICLE_CONTROLS["coordinated+lead_margin"])
     peaks = np.max(np.abs(margin["slip"]), axis=0)
     assert np.all(peaks < F.LOST_SLIP), peaks
     off = replace(F.VEHICLE_CONTROLS["coordinated+lead_margin"], slip_scale=None)
     assert np.max(np.abs(F.run_four_axle(WET_EDGE, vehicle=off)[0]["slip"][:, 0])) > F.LOST_SLIP
+    # the margin alone does not do it: without the coordinator axle 2 is lost
+    alone = replace(F.VEHICLE_CONTROLS["coordinated+lead_margin"], coordinator=None)
+    assert np.max(np.abs(F.run_four_axle(WET_EDGE, vehicle=alone)[0]["slip"][:, 1])) > F.LOST_SLIP
 
 
 def test_part_demand_is_untouched_by_the_vehicle_control():
