@@ -20,7 +20,7 @@ import can
 import pytest
 import rclpy
 from cases import REPO
-from geometry_msgs.msg import TwistStamped, Vector3Stamped
+from geometry_msgs.msg import AccelStamped, TwistStamped, Vector3Stamped
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 from ros_harness import LISTEN, next_domain_id
@@ -47,9 +47,13 @@ class Bench:
         self.gateway = CanGatewayNode(parameter_overrides=[Parameter(k, value=v) for k, v in overrides.items()])
         self.listener = rclpy.create_node("listener")
         self.got: dict[str, list] = {C.WHEEL_SPEED: [], C.MOTOR_CURRENT: [], C.VEHICLE_VELOCITY: []}
+        # every topic the gateway counts in `published`, so that counts() can wait for all of it
+        self.also: dict[str, list] = {C.VEHICLE_ACCELERATION: [], C.DESIRED_SLIP: []}
         for msg_type, topic in ((JointState, C.WHEEL_SPEED), (Vector3Stamped, C.MOTOR_CURRENT),
-                                (TwistStamped, C.VEHICLE_VELOCITY)):
-            self.listener.create_subscription(msg_type, topic, lambda m, t=topic: self.got[t].append(m), LISTEN)
+                                (TwistStamped, C.VEHICLE_VELOCITY), (AccelStamped, C.VEHICLE_ACCELERATION),
+                                (Vector3Stamped, C.DESIRED_SLIP)):
+            sink = self.got if topic in self.got else self.also
+            self.listener.create_subscription(msg_type, topic, lambda m, t=topic, d=sink: d[t].append(m), LISTEN)
         self.executor = SingleThreadedExecutor()
         self.executor.add_node(self.gateway)
         self.executor.add_node(self.listener)
@@ -92,7 +96,12 @@ class Bench:
                 self.send(*self.frame(name, values))
 
     def counts(self) -> dict[str, int]:
-        time.sleep(0.05)  # DDS delivery within the process
+        """What the listener got, once it has got everything the gateway says it published (by count,
+        not by a fixed sleep: a loaded machine delays DDS delivery within the process by > 50 ms)."""
+        def received() -> int:
+            return sum(len(v) for v in self.got.values()) + sum(len(v) for v in self.also.values())
+        self.wait(lambda: received() >= self.gateway.published, "every published message delivered")
+        assert received() == self.gateway.published
         return {t: len(v) for t, v in self.got.items()}
 
     def close(self) -> None:
