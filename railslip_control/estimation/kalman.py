@@ -50,7 +50,8 @@ from railslip_control.models.nominal_models import NominalModel
 
 PASS_THROUGH = "none"
 KALMAN = "kalman"
-ESTIMATOR_TYPES = (PASS_THROUGH, KALMAN)
+KALMAN_OSCILLATOR = "kalman_oscillator"
+ESTIMATOR_TYPES = (PASS_THROUGH, KALMAN, KALMAN_OSCILLATOR)
 GATE_RELEASE = 25  # readings in a row rejected by the gate before the filter takes them again
 
 # estimator status (controller_state.est_status)
@@ -67,7 +68,9 @@ class EstimatorSettings:
     Attributes
     ----------
     type : str
-        "kalman" or "none" (pass-through: the laws get the readings, as in the paper).
+        "kalman", "kalman_oscillator" (:class:`OscillatorAxleEstimator`: the adhesion force with a
+        normal-force oscillation at ``oscillation_hz``) or "none" (pass-through: the laws get the
+        readings, as in the paper).
     wheel_speed_noise_rad_s : float
         Std of the wheel-speed reading [rad/s] (r_omega).
     velocity_noise_m_s : float
@@ -85,6 +88,11 @@ class EstimatorSettings:
         Known transport delay of the velocity reading [s] (0: none).
     gate_sigma : float
         Reject an innovation beyond this many standard deviations (0: no gate).
+    oscillation_hz : float
+        "kalman_oscillator" only: the known frequency [Hz] of the normal-force oscillation.
+    oscillation_drift_n : float
+        "kalman_oscillator" only: intensity [N/sqrt(s)] of the random walk of the oscillation's two
+        states (adhesion_force_drift_n is then that of its mean F_0).
     """
 
     type: str = PASS_THROUGH
@@ -96,12 +104,15 @@ class EstimatorSettings:
     velocity_drift_m_s: float = 0.05
     velocity_delay_s: float = 0.0
     gate_sigma: float = 6.0
+    oscillation_hz: float = 2.0
+    oscillation_drift_n: float = 300.0
 
     def __post_init__(self) -> None:
         if self.type not in ESTIMATOR_TYPES:
             raise ValueError(f"EstimatorSettings.type must be one of {ESTIMATOR_TYPES}, got {self.type!r}")
         check_positive(self, ("wheel_speed_noise_rad_s", "velocity_noise_m_s", "torque_noise_nm",
-                              "adhesion_force_drift_n", "velocity_drift_m_s"))
+                              "adhesion_force_drift_n", "velocity_drift_m_s", "oscillation_hz",
+                              "oscillation_drift_n"))
         check_positive(self, ("accel_noise_m_s2", "velocity_delay_s", "gate_sigma"), allow_zero=True)
 
 
@@ -274,3 +285,120 @@ class AxleEstimator:
         """(omega, v, dv/dt, slip, slip rate, F, status) for controller_state."""
         return (self.omega_rad_s, self.v_m_s, self.accel_m_s2, self.slip, self.slip_rate_1_s,
                 self.adhesion_force_n, self.status)
+
+
+
+class OscillatorAxleEstimator(AxleEstimator):
+    """The filter of :class:`AxleEstimator` with a normal-force oscillation in the force model.
+
+    Beyond the paper (issue 13). State x = [omega, v, F_0, F_c, F_s]; the adhesion force is
+    F = F_0 + F_c, with F_0 a random walk (``adhesion_force_drift_n``) and [F_c, F_s] a harmonic
+    oscillator at the known frequency f_N = ``oscillation_hz`` (exact rotation by 2 pi f_N dt per
+    sample) driven by white noise (``oscillation_drift_n``)::
+
+        J domega/dt = T_N - R (F_0 + F_c) - T_f0(omega)
+        M dv/dt     = F_0 + F_c - F_f0(v)
+        dF_0/dt = w_0,   d[F_c, F_s]/dt = 2 pi f_N [-F_s, F_c] + w_osc
+
+    Assumes what the plant of Sec. 3 has, N(t) = N_0 (1 + a sin(2 pi f_N t)), with f_N known (a
+    bogie's bounce mode; the plant's f_N is our choice, the paper gives none); amplitude and phase
+    are estimated. A force that follows the oscillation needs a smaller random walk on F_0 than
+    :class:`AxleEstimator` needs on F, so omega is filtered more. Everything else (readings, delay,
+    acceleration, gate, resets, outputs with F = F_0 + F_c) as in :class:`AxleEstimator`. The
+    covariance is a full 5 x 5 list, propagated with the sparse Phi written out.
+    """
+
+    def _start(self, omega: float, v: float, torque_nm: float) -> None:
+        m, st = self.model, self.settings
+        f = (torque_nm - m.friction_torque0(omega)) / m.wheel_radius_m
+        self.x = [omega, v, f, 0.0, 0.0]
+        osc = (0.1 * self.force_prior_n) ** 2
+        diag = (st.wheel_speed_noise_rad_s ** 2, st.velocity_noise_m_s ** 2, self.force_prior_n ** 2, osc, osc)
+        self.cov = [[diag[i] if i == k else 0.0 for k in range(5)] for i in range(5)]
+        w_n = 2.0 * math.pi * st.oscillation_hz
+        self._rotation_dt = -1.0
+        self._w_n = w_n
+        self.w, self.v, self.f = omega, v, f
+        self._rejects = [0, 0, 0]
+        self.running = True
+        self.status = EST_RESET
+        self.resets += 1
+
+    def _healthy(self) -> bool:
+        x, p = self.x, self.cov
+        return (all(math.isfinite(a) for a in x) and all(math.isfinite(a) for row in p for a in row)
+                and p[0][0] > 0.0 and p[1][1] > 0.0 and p[2][2] > 0.0 and abs(x[1]) > 0.5 * self.limits.v_min_m_s)
+
+    def _predict(self, torque_nm: float, h: float) -> None:
+        m, st = self.model, self.settings
+        r, j, mass = m.wheel_radius_m, m.wheel_inertia_kg_m2, m.mass_kg
+        t_in = 0.5 * (torque_nm + self._torque_prev) if math.isfinite(self._torque_prev) else torque_nm
+        w, v, f0, fc, fs = self.x
+        force = f0 + fc
+        if h != self._rotation_dt:
+            self._rotation_dt = h
+            self._cos, self._sin = math.cos(self._w_n * h), math.sin(self._w_n * h)
+        c, sn = self._cos, self._sin
+        self.x = [w + h * (t_in - r * force - m.friction_torque0(w)) / j, v + h * (force - m.resistance_force0(v)) / mass,
+                  f0, c * fc - sn * fs, sn * fc + c * fs]
+        f11 = 1.0 - h * m.friction_coeff_nm_s_rad / j
+        f13 = -h * r / j
+        f22 = 1.0 - h * (m.resistance_linear_n_s_m + 2.0 * m.resistance_quadratic_n_s2_m2 * abs(v)) / mass
+        f23 = h / mass
+        p0, p1, p2, p3, p4 = self.cov
+        a = ([f11 * p0[k] + f13 * (p2[k] + p3[k]) for k in range(5)],  # Phi P, row by row
+             [f22 * p1[k] + f23 * (p2[k] + p3[k]) for k in range(5)],
+             p2,
+             [c * p3[k] - sn * p4[k] for k in range(5)],
+             [sn * p3[k] + c * p4[k] for k in range(5)])
+        q_w = h * st.torque_noise_nm / j
+        q = (q_w * q_w, st.velocity_drift_m_s ** 2 * h, st.adhesion_force_drift_n ** 2 * h,
+             st.oscillation_drift_n ** 2 * h, st.oscillation_drift_n ** 2 * h)
+        cov = []
+        for i, row in enumerate(a):  # (Phi P) Phi^T, column by column of Phi^T
+            r0, r1, r2, r3, r4 = row
+            new = [f11 * r0 + f13 * (r2 + r3), f22 * r1 + f23 * (r2 + r3), r2, c * r3 - sn * r4, sn * r3 + c * r4]
+            new[i] += q[i]
+            cov.append(new)
+        self.cov = cov
+
+    def _update_row(self, channel: int, innovation: float, row: tuple[float, ...], r_var: float) -> None:
+        """Scalar measurement update with row H (5 entries) and noise variance r_var."""
+        p = self.cov
+        ph = [p[i][0] * row[0] + p[i][1] * row[1] + p[i][2] * row[2] + p[i][3] * row[3] + p[i][4] * row[4]
+              for i in range(5)]
+        s = row[0] * ph[0] + row[1] * ph[1] + row[2] * ph[2] + row[3] * ph[3] + row[4] * ph[4] + r_var
+        gate = self.settings.gate_sigma
+        if gate > 0.0 and innovation * innovation > gate * gate * s:
+            if self._rejects[channel] < GATE_RELEASE:
+                self._rejects[channel] += 1
+                self.rejected += 1
+                return
+        self._rejects[channel] = 0
+        k = [x / s for x in ph]
+        self.x = [x + ki * innovation for x, ki in zip(self.x, k)]
+        self.cov = [[p[i][col] - k[i] * ph[col] for col in range(5)] for i in range(5)]
+
+    def _correct(self, omega: float, v_meas: float, accel: float) -> None:
+        m, st = self.model, self.settings
+        mass = m.mass_kg
+        x = self.x
+        self._update_row(0, omega - x[0], (1.0, 0.0, 0.0, 0.0, 0.0), st.wheel_speed_noise_rad_s ** 2)
+        x = self.x
+        d = -(m.resistance_linear_n_s_m + 2.0 * m.resistance_quadratic_n_s2_m2 * abs(x[1])) / mass
+        delay = st.velocity_delay_s
+        if delay > 0.0:  # v_meas = v(t - delay) ~ v - delay dv/dt
+            predicted = x[1] - delay * (x[2] + x[3] - m.resistance_force0(x[1])) / mass
+            self._update_row(1, v_meas - predicted, (0.0, 1.0 - delay * d, -delay / mass, -delay / mass, 0.0),
+                             st.velocity_noise_m_s ** 2)
+        else:
+            self._update_row(1, v_meas - x[1], (0.0, 1.0, 0.0, 0.0, 0.0), st.velocity_noise_m_s ** 2)
+        if st.accel_noise_m_s2 > 0.0 and math.isfinite(accel):
+            x = self.x
+            predicted = (x[2] + x[3] - m.resistance_force0(x[1])) / mass
+            self._update_row(2, accel - predicted, (0.0, d, 1.0 / mass, 1.0 / mass, 0.0), st.accel_noise_m_s2 ** 2)
+
+    def _outputs(self, torque_nm: float) -> None:
+        x = self.x
+        self.w, self.v, self.f = x[0], x[1], x[2] + x[3]
+        super()._outputs(torque_nm)

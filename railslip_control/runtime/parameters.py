@@ -13,7 +13,8 @@ from dataclasses import fields, replace
 from pathlib import Path
 from typing import Any
 
-from railslip_control.estimation.kalman import ESTIMATOR_TYPES, AxleEstimator, EstimatorSettings
+from railslip_control.estimation.kalman import (
+    ESTIMATOR_TYPES, KALMAN_OSCILLATOR, AxleEstimator, EstimatorSettings, OscillatorAxleEstimator)
 from railslip_control.laws import registry
 from railslip_control.laws.baselines import ReadhesionSettings, SlidingModeSettings
 from railslip_control.laws.pi_slip import PIGains
@@ -193,7 +194,8 @@ CONTROLLER_PARAMETERS: tuple[ParamSpec, ...] = (
     _p("peak_seeking.s_max", _PS.s_max, "-", "highest |s_d| the seeking may choose", lo=0.0, lo_open=True, hi=1.0),
     # -- the estimation stage in front of the law (railslip_control.estimation.kalman, docs/estimation.md)
     _p("estimator.type", _E.type, "-", "none: the law gets the readings; kalman: filtered omega, v, dv/dt "
-       "from the axle/vehicle Kalman filter", choices=ESTIMATOR_TYPES),
+       "from the axle/vehicle Kalman filter; kalman_oscillator: the same with the normal-force oscillation in "
+       "its force model", choices=ESTIMATOR_TYPES),
     _p("estimator.wheel_speed_noise_rad_s", _E.wheel_speed_noise_rad_s, "rad/s",
        "std of the wheel-speed reading; smaller trusts it more", lo=0.0, lo_open=True, hi=1e3),
     _p("estimator.velocity_noise_m_s", _E.velocity_noise_m_s, "m/s",
@@ -210,6 +212,11 @@ CONTROLLER_PARAMETERS: tuple[ParamSpec, ...] = (
        "intensity of unmodelled acceleration (resistance error) on v", lo=0.0, lo_open=True, hi=1e3),
     _p("estimator.velocity_delay_s", _E.velocity_delay_s, "s",
        "known transport delay of the velocity reading, compensated in the filter (0: none)", lo=0.0, hi=1.0),
+    _p("estimator.oscillation_hz", _E.oscillation_hz, "Hz",
+       "kalman_oscillator: the known frequency of the normal-force oscillation in the force model",
+       lo=0.0, lo_open=True, hi=500.0),
+    _p("estimator.oscillation_drift_n", _E.oscillation_drift_n, "N/sqrt(s)",
+       "kalman_oscillator: random-walk intensity of the oscillation's two states", lo=0.0, lo_open=True, hi=1e9),
     _p("estimator.gate_sigma", _E.gate_sigma, "-",
        "reject readings whose innovation exceeds this many std (outliers; 0: no gate)", lo=0.0, hi=1e3),
     # -- baselines (law pi_slip, readhesion, sliding_mode)
@@ -384,7 +391,8 @@ def estimator_settings(values: dict[str, Any]) -> EstimatorSettings:
     return EstimatorSettings(type=values["estimator.type"], **{
         name: float(values[f"estimator.{name}"]) for name in (
             "wheel_speed_noise_rad_s", "velocity_noise_m_s", "accel_noise_m_s2", "torque_noise_nm",
-            "adhesion_force_drift_n", "velocity_drift_m_s", "velocity_delay_s", "gate_sigma")})
+            "adhesion_force_drift_n", "velocity_drift_m_s", "velocity_delay_s", "gate_sigma", "oscillation_hz",
+            "oscillation_drift_n")})
 
 
 def supervisor_settings(values: dict[str, Any]) -> SupervisorSettings:
@@ -412,7 +420,9 @@ def make_supervisor(values: dict[str, Any]) -> ReadhesionSupervisor:
 def make_estimator(values: dict[str, Any]) -> AxleEstimator:
     """A fresh estimation stage (pass-through when ``estimator.type`` is none) for the values."""
     model, _gains, limits = build_settings(values)
-    return AxleEstimator(model, estimator_settings(values), limits)
+    settings = estimator_settings(values)
+    cls = OscillatorAxleEstimator if settings.type == KALMAN_OSCILLATOR else AxleEstimator
+    return cls(model, settings, limits)
 
 
 def current_map(values: dict[str, Any]) -> CurrentToTorque:

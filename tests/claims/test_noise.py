@@ -12,11 +12,13 @@ from railslip_control.runtime.parameters import load_params_file
 
 RAW = {"estimator.type": "none"}
 NOISE_GAINS = ("gains.k", "gains.beta", "gains.k_ft", "gains.gamma", "gains.harmonic_hz", "gains.gamma_harmonic",
-               "gains.harmonic_phase_lead_rad", "gains.k_reference_speed_m_s")
+               "gains.harmonic_phase_lead_rad", "gains.k_reference_speed_m_s", "estimator.type",
+               "estimator.adhesion_force_drift_n", "estimator.oscillation_drift_n", "estimator.oscillation_hz")
 
 
 def noise_tuned(law):
-    """The gains of config/noise/ep07_<law>.yaml (lower loop gains, c_mu's 2 Hz harmonic)."""
+    """The overlay config/noise/ep07_<law>.yaml (lower loop gains, c_mu's 2 Hz harmonic, the estimator
+    with the normal-force oscillation in its force model)."""
     values = load_params_file(config_dir() / "noise" / f"ep07_{law}.yaml")
     return {name: values[name] for name in NOISE_GAINS}
 
@@ -57,15 +59,21 @@ def test_outliers_are_rejected():
 
 def test_two_tenths_percent_noise_on_omega_and_v_with_the_harmonic_and_lower_gains():
     """0.2 % white on omega and v (issue 13's hardest row; targets RMS <= 0.002, at the limit
-    <= 2 %): config/noise/ep07_theorem3.yaml measured 0.0017 and 20 % (docs/tuning.md), bounds
-    0.0025 and 30 %; the shipped config/ep07_theorem3.yaml (K = 400, beta = K_FT = 1000, no
-    harmonic) 0.0041 and 76 %. The clean run keeps RMS <= 0.0005."""
+    <= 2 %): config/noise/ep07_theorem3.yaml measured 0.0018 and 5.0 % (docs/tuning.md), bounds
+    0.0025 and 8 %; the same gains with the shipped random-walk filter (estimator.type kalman,
+    F drift 2e4 N/sqrt(s)) 0.0017 and 20 % (with its drift at 1.5e3 it misses the clean run's bound,
+    RMS 0.0016); the shipped config/ep07_theorem3.yaml (K = 400, beta = K_FT = 1000, no harmonic) 0.0041 and
+    76 %. The clean run keeps RMS <= 0.0005."""
     tuned = noise_tuned("theorem3")
-    traces, m, _ = run_case("theorem3", "suite/noise/white_both_0p2.yaml", controller=tuned)
-    prev_traces, prev, _ = run_case("theorem3", "suite/noise/white_both_0p2.yaml")
+    scenario = "suite/noise/white_both_0p2.yaml"
+    traces, m, _ = run_case("theorem3", scenario, controller=tuned)
+    walk = {**tuned, "estimator.type": "kalman", "estimator.adhesion_force_drift_n": 20_000.0}
+    walk_traces, _, _ = run_case("theorem3", scenario, controller=walk)
+    prev_traces, prev, _ = run_case("theorem3", scenario)
     _, clean, _ = run_case("theorem3", controller=tuned)
-    assert m.rms_slip_error <= 0.0025 and m.adhesion_utilisation >= 0.999
-    assert saturated_fraction(traces) <= 0.3
+    assert m.rms_slip_error <= 0.0025 and m.adhesion_utilisation >= 0.998  # 99.90 % measured (no target here)
+    assert saturated_fraction(traces) <= 0.08
+    assert saturated_fraction(walk_traces) > 0.15
     assert prev.rms_slip_error > 0.0035 and saturated_fraction(prev_traces) > 0.6
     assert clean.rms_slip_error <= 0.0005 and clean.adhesion_utilisation >= 0.999
 

@@ -1,0 +1,94 @@
+# SPDX-License-Identifier: Apache-2.0
+"""The oscillator variant of the estimation stage (estimator.type kalman_oscillator, issue 13):
+its covariance algebra against numpy, that it follows an adhesion force oscillating at its
+frequency better than the random-walk filter, and finite output from any finite readings."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from railslip_control.estimation.kalman import AxleEstimator, EstimatorSettings, OscillatorAxleEstimator
+from railslip_control.laws.settings import Limits
+from railslip_control.models.nominal_models import NominalModel
+from railslip_control.paths import config_dir
+from railslip_control.runtime import parameters as P
+
+MODEL, LIMITS = NominalModel(), Limits()
+
+
+def oscillator(**kw) -> OscillatorAxleEstimator:
+    return OscillatorAxleEstimator(MODEL, EstimatorSettings(type="kalman_oscillator", **kw), LIMITS)
+
+
+def test_make_estimator_builds_the_oscillator_variant():
+    values = P.load_params_file(config_dir() / "ep07_theorem3.yaml")
+    values["estimator.type"] = "kalman_oscillator"
+    assert type(P.make_estimator(values)) is OscillatorAxleEstimator
+    values["estimator.type"] = "kalman"
+    assert type(P.make_estimator(values)) is AxleEstimator
+
+
+def test_covariance_prediction_is_phi_p_phi_t_plus_q():
+    est = oscillator(oscillation_hz=2.0)
+    torque = MODEL.wheel_radius_m * 60_000.0 + MODEL.friction_torque0(17.6)
+    est.step(17.6, 10.0, math.nan, torque, 1e-3)
+    est.step(17.61, 10.01, math.nan, torque, 1e-3)
+    p = np.array(est.cov)
+    h, m, s = 1e-3, MODEL, est.settings
+    j, r, mass = m.wheel_inertia_kg_m2, m.wheel_radius_m, m.mass_kg
+    d = (m.resistance_linear_n_s_m + 2 * m.resistance_quadratic_n_s2_m2 * abs(est.x[1])) / mass
+    c, sn = math.cos(2 * math.pi * 2.0 * h), math.sin(2 * math.pi * 2.0 * h)
+    phi = np.array([[1 - h * m.friction_coeff_nm_s_rad / j, 0, -h * r / j, -h * r / j, 0],
+                    [0, 1 - h * d, h / mass, h / mass, 0],
+                    [0, 0, 1, 0, 0],
+                    [0, 0, 0, c, -sn],
+                    [0, 0, 0, sn, c]])
+    q = np.diag([(h * s.torque_noise_nm / j) ** 2, s.velocity_drift_m_s ** 2 * h, s.adhesion_force_drift_n ** 2 * h,
+                 s.oscillation_drift_n ** 2 * h, s.oscillation_drift_n ** 2 * h])
+    est._predict(torque, h)
+    assert np.allclose(np.array(est.cov), phi @ p @ phi.T + q, rtol=1e-10, atol=1e-12)
+
+
+def test_an_adhesion_force_oscillating_at_its_frequency_is_followed_closer_than_by_the_random_walk():
+    """Noise-free readings of the nominal model's axle with F(t) = F_0 (1 + 0.1 sin(2 pi 2 t)) and a
+    constant torque: after 2 s the oscillator filter's F error is below 1 % of F_0 and below a
+    third of the random-walk filter's with the same F_0 drift."""
+    f0, torque, dt = 60_000.0, 40_000.0, 1e-3
+    m = MODEL
+    omega, v = 17.6, 10.0
+    osc = oscillator(oscillation_hz=2.0, adhesion_force_drift_n=1500.0, oscillation_drift_n=300.0)
+    walk = AxleEstimator(MODEL, EstimatorSettings(type="kalman", adhesion_force_drift_n=1500.0), LIMITS)
+    errors = {"osc": [], "walk": []}
+    for k in range(3000):
+        t = k * dt
+        force = f0 * (1.0 + 0.1 * math.sin(2 * math.pi * 2.0 * t))
+        osc.step(omega, v, math.nan, torque, dt)
+        walk.step(omega, v, math.nan, torque, dt)
+        if t >= 2.0:
+            errors["osc"].append(osc.adhesion_force_n - force)
+            errors["walk"].append(walk.adhesion_force_n - force)
+        for _ in range(10):  # the true axle, Euler at dt/10
+            omega += dt / 10 * (torque - m.wheel_radius_m * force - m.friction_torque0(omega)) / m.wheel_inertia_kg_m2
+            v += dt / 10 * (force - m.resistance_force0(v)) / m.mass_kg
+    rms = {name: math.sqrt(sum(e * e for e in errs) / len(errs)) for name, errs in errors.items()}
+    assert rms["osc"] < 0.01 * f0, rms
+    assert rms["osc"] < rms["walk"] / 3.0, rms
+
+
+finite = st.floats(-1e4, 1e4, allow_nan=False)
+
+
+@settings(max_examples=80, deadline=None)
+@given(st.lists(st.tuples(finite, st.floats(-70.0, 70.0), st.one_of(st.just(math.nan), finite),
+                          st.floats(-1e7, 1e7), st.floats(1e-6, 0.1)), min_size=1, max_size=30),
+       st.booleans())
+def test_finite_readings_never_give_a_non_finite_estimate(samples, fuse_accel):
+    est = oscillator(accel_noise_m_s2=0.1 if fuse_accel else 0.0, velocity_delay_s=0.02 if fuse_accel else 0.0)
+    for omega, v, accel, torque, dt in samples:
+        out = est.step(omega, v, accel, torque, dt)
+        assert all(math.isfinite(x) for x in out)
+        assert math.isfinite(est.slip) and math.isfinite(est.slip_rate_1_s)
