@@ -769,10 +769,72 @@ def coverage(plant, law, estimator=None, supervisor=None) -> str | None:
         return "a command window is set on the law"
     if estimator is not None and type(estimator) is not AxleEstimator:
         return f"estimator {type(estimator).__name__}"
+    unknown = _unknown_settings(plant, law, estimator)
+    if unknown:
+        return f"settings the kernel does not know: {', '.join(unknown)}"
+    g = law.settings
+    off = [name for name in _OFF_ONLY if getattr(g, name, 0.0) != 0.0]
+    if off:
+        return f"{', '.join(f'gains.{name}' for name in off)} on (beyond the paper; the readable law has it)"
     if supervisor is not None and (type(supervisor) is not ReadhesionSupervisor or supervisor.settings.enabled
                                    or supervisor.peak_seeker is not None):
         return "the re-adhesion supervisor or the peak seeker is on"
     return None
+
+
+# the settings whose every field the kernel reads (or, _OFF_ONLY, requires at 0): a field added to one of
+# these classes sends the run to the readable loop (named in the reason) until the kernel learns it
+_KNOWN_FIELDS = {
+    "Gains": ("k", "k_t", "k_ft", "gamma", "upsilon", "sigma", "beta", "derivative_filter_rad_s",
+              "torque_error_scale_nm", "adaptation_reference_speed_m_s", "velocity_filter_hz", "filter_rate_margin",
+              "command_lowpass_hz", "k_reference_speed_m_s", "harmonic_hz", "gamma_harmonic",
+              "harmonic_phase_lead_rad", "tau0_s", "gamma0"),
+    "PIGains": ("kp_nm", "ki_nm_s", "feedforward_nm"),
+    "Limits": ("torque_max_nm", "v_min_m_s", "v_max_m_s", "guard_torque_nm", "torque_ramp_nm_s",
+               "handover_speed_m_s", "holding_torque_nm", "lock_slip"),
+    "NominalModel": ("wheel_radius_m", "wheel_inertia_kg_m2", "mass_kg", "normal_force_n", "adhesion",
+                     "friction_coeff_nm_s_rad", "resistance_linear_n_s_m", "resistance_quadratic_n_s2_m2",
+                     "resistance_constant_n"),
+    "EstimatorSettings": ("type", "wheel_speed_noise_rad_s", "velocity_noise_m_s", "accel_noise_m_s2",
+                          "torque_noise_nm", "adhesion_force_drift_n", "velocity_drift_m_s", "velocity_delay_s",
+                          "gate_sigma"),
+    "SensorModel": ("velocity_noise_m_s", "velocity_noise_relative", "wheel_speed_noise_rad_s",
+                    "wheel_speed_quantum_rad_s", "accel_noise_m_s2", "wheel_speed_noise_relative",
+                    "wheel_speed_noise_band_hz", "velocity_noise_band_hz", "encoder_pulses_per_rev", "velocity_delay_s",
+                    "outlier_probability", "outlier_relative"),
+    "EP07BogieParams": ("mass_kg", "wheel_inertia_kg_m2", "wheel_radius_m", "axle_load_n", "normal_force_oscillation",
+                        "normal_force_frequency_hz", "torque_lag_s", "torque_gain", "adhesion", "speed_dependence",
+                        "slip_velocity_floor", "slip_velocity_decay_s_m", "rail_changes", "friction", "resistance",
+                        "slip_regularisation_m_s", "plant_step_s"),
+    "PMSMRigParams": ("pole_pairs", "flux_linkage_wb", "inductance_d_h", "inductance_q_h", "stator_resistance_ohm",
+                      "dc_link_v", "current_limit_a", "current_loop_bandwidth_rad_s", "driving_radius_m",
+                      "receiving_radius_m", "driving_inertia_kg_m2", "receiving_inertia_kg_m2",
+                      "driving_friction_nm_s_rad", "receiving_friction_nm_s_rad", "normal_force_n",
+                      "normal_force_oscillation", "normal_force_frequency_hz", "adhesion", "load_mode",
+                      "load_torque_nm", "load_gain_nm_s_rad", "load_speed_ref_rad_s", "speed_quantum_rad_s",
+                      "current_noise_a", "slip_regularisation_m_s", "plant_step_s"),
+}
+# Gains the kernel runs only at 0 (their stages are in the readable law alone; issue 13)
+_OFF_ONLY = ("command_lowpass_hz", "k_reference_speed_m_s", "harmonic_hz")
+
+
+def _unknown_settings(plant, law, estimator) -> list[str]:
+    import dataclasses
+
+    objs = [law.settings, law.limits, law.model, plant.params, getattr(plant, "sensors", None),
+            getattr(estimator, "settings", None)]
+    out = []
+    for obj in objs:
+        if obj is None:
+            continue
+        name = type(obj).__name__
+        known = _KNOWN_FIELDS.get(name)
+        have = tuple(f.name for f in dataclasses.fields(obj))
+        if known is None:
+            out.append(name)
+        else:
+            out.extend(f"{name}.{f}" for f in have if f not in known)
+    return out
 
 
 _LAW_STATE = (("command_nm", S_CMD), ("s", S_S), ("s_d", S_SD), ("error", S_ERR), ("t_nd", S_TND),

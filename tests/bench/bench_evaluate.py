@@ -4,9 +4,9 @@
     .venv/bin/python tests/bench/bench_evaluate.py [--minutes 60] [--dir /tmp/railslip_bench] [--delete]
 
 The bag is real, not scaled: ``--minutes`` of 1 kHz data written by the offline runner in one run
-(``python -m railslip_sim.scenarios.experiment --bag``: the compiled closed-loop kernel, then
-write_run_bag through the project's BagWriter, one message per topic and step, each topic's
-messages serialised as rclpy serialises them), a heavy train accelerating at s_d = 0.1 (see
+(what ``python -m railslip_sim.scenarios.experiment --bag`` does: ``run_files``, i.e. the compiled
+closed-loop kernel with the shipped Theorem 3 pipeline, then ``write_run_bag`` through the
+project's BagWriter, one message per topic and step, serialised as rclpy serialises them), a heavy train accelerating at s_d = 0.1 (see
 ``scenario_file``). ``--run-minutes 1`` instead repeats a 1 min run 60 times with its log times and
 header stamps shifted on (``repeated_bag``, the figure of an earlier round). Bags are written once
 under ``--dir`` and reused (~3-4 GB per hour; check the free space; never commit them;
@@ -27,7 +27,6 @@ from __future__ import annotations
 import argparse
 import os
 import struct
-import subprocess
 import sys
 import time
 from pathlib import Path
@@ -53,22 +52,29 @@ def scenario_file(minutes: float, folder: Path) -> Path:
 
 
 def runner_bag(minutes: float, folder: Path) -> Path:
-    """``minutes`` of the offline runner's own bag (``experiment --bag``), written once and reused."""
+    """``minutes`` of the offline runner's bag, written once and reused: the run of
+    ``experiment.run_files`` (the compiled closed-loop kernel with the shipped Theorem 3 pipeline) and
+    ``write_run_bag`` through the project's BagWriter, what ``experiment --bag`` does (without its
+    traces.npz and plots)."""
+    from railslip_control.paths import config_dir
+    from railslip_control.runtime.parameters import current_map, load_params_file
+    from railslip_sim.ros.bag_rerun import write_run_bag
+    from railslip_sim.scenarios.experiment import run_files
+
     target = folder / f"runner_{minutes:g}min"
     bag = target / "bag"
     if (bag / "metadata.yaml").is_file():
         return bag
     folder.mkdir(parents=True, exist_ok=True)
     scenario = scenario_file(minutes, folder)
-    out = folder / f"run_{minutes:g}min"
+    controller = config_dir() / "ep07_theorem3.yaml"
     started = time.perf_counter()
-    subprocess.run([sys.executable, "-m", "railslip_sim.scenarios.experiment", "--scenario", str(scenario), "--out",
-                    str(out), "--no-plots", "--bag"], check=True, cwd=folder,
-                   env={**os.environ, "PYTHONPATH": str(REPO)})
-    (run_dir,) = out.iterdir()
+    traces, _, _, _ = run_files(scenario, [controller], say=lambda path: print(f"offline loop: {path}", file=sys.stderr))
+    ran = time.perf_counter() - started
     target.mkdir(parents=True, exist_ok=True)
-    (run_dir / "bag").rename(bag)
-    print(f"wrote {bag} ({minutes:g} min of 1 kHz data) in {time.perf_counter() - started:.0f} s", file=sys.stderr)
+    write_run_bag(traces, bag, current_map(load_params_file(controller)))
+    print(f"wrote {bag} ({minutes:g} min of 1 kHz data): the run {ran:.0f} s, the bag "
+          f"{time.perf_counter() - started - ran:.0f} s", file=sys.stderr)
     return bag
 
 

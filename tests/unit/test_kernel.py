@@ -174,6 +174,22 @@ def test_the_readable_loop_runs_where_the_kernel_does_not_cover_and_says_why():
     assert all(np.array_equal(a[k], b[k], equal_nan=True) for k in a)
 
 
+def test_stages_and_settings_the_kernel_does_not_have_send_the_run_to_the_readable_loop(monkeypatch):
+    cfg = load_scenario(CONFIG / "ep07_sec3.yaml")
+    values = load_params_file(CONFIG / "ep07_theorem3.yaml")
+    for name, value in (("gains.k_reference_speed_m_s", 10.0), ("gains.harmonic_hz", 2.0),
+                        ("gains.command_lowpass_hz", 50.0)):
+        why = K.coverage(cfg.make_plant(), make_law({**values, name: value}), make_estimator(values))
+        assert why is not None and name in why, (name, why)
+    monkeypatch.setitem(K._KNOWN_FIELDS, "SensorModel", K._KNOWN_FIELDS["SensorModel"][:-1])  # a new field
+    why = K.coverage(cfg.make_plant(), make_law(values), make_estimator(values))
+    assert why is not None and "SensorModel.outlier_relative" in why
+    short = dataclasses.replace(cfg.scenario, duration_s=0.2)
+    a = run_closed_loop(cfg.make_plant(), make_law(values), short, estimator=make_estimator(values))
+    b = run_closed_loop(cfg.make_plant(), make_law(values), short, estimator=make_estimator(values), kernel=False)
+    assert all(np.array_equal(a[k], b[k], equal_nan=True) for k in a)
+
+
 @pytest.mark.parametrize(("block_numba", "reason"), [(False, "RAILSLIP_COMPILED=0"), (True, "numba not importable")])
 def test_without_numba_or_with_railslip_compiled_0_the_readable_loop_runs(block_numba, reason):
     code = (
