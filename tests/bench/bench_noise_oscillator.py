@@ -1,10 +1,12 @@
 # SPDX-License-Identifier: Apache-2.0
-"""Benchmark (issue 13): a prototype estimator with the normal-force oscillation in its model, in
-front of the noise-tuned gains (config/noise/ep07_<law>.yaml), beside the shipped Kalman filter.
+"""Benchmark (issue 13): a numpy prototype of the estimator with the normal-force oscillation in its
+model (shipped as estimator.type kalman_oscillator), in front of the noise-tuned gains
+(config/noise/ep07_<law>.yaml), beside the random-walk Kalman filter.
 
     .venv/bin/python tests/bench/bench_noise_oscillator.py [--law theorem3] [--q 1500:300 2000:1000]
 
-Not shipped (docs/tuning.md, "Lower loop gains with c_mu's harmonic"): states omega, v, F_0, F_c,
+The reference of railslip_control.estimation.kalman.OscillatorAxleEstimator (docs/tuning.md,
+"Lower loop gains with c_mu's harmonic"): states omega, v, F_0, F_c,
 F_s; the adhesion force F = F_0 + F_c with [F_c, F_s] rotating at 2 pi f_N (f_N assumed known,
 2 Hz as the plant's N(t)), F_0 a random walk of intensity q_0 and the oscillator of q_osc
 [N/sqrt(s)]; otherwise the model, inputs, readings and gate of
@@ -112,7 +114,7 @@ def _one(args):
     law, q, scenario = args
     values = load_params_file(REPO / "config" / "noise" / f"ep07_{law}.yaml")
     if q is None:
-        est = make_estimator(values)
+        est = make_estimator({**values, "estimator.type": "kalman", "estimator.adhesion_force_drift_n": 20_000.0})
     else:
         model, _, limits = build_settings(values)
         est = OscEstimator(model, estimator_settings(values), limits, 2.0, q[0], q[1])
@@ -138,7 +140,7 @@ def main() -> None:
     print("| estimator | scenario | RMS e_s | max e_s | utilisation | at limit | TV [MN m] |")
     print("|---|---|---|---|---|---|---|")
     for q in qs:
-        name = "shipped Kalman" if q is None else f"oscillator q {q[0]:g}:{q[1]:g}"
+        name = "random-walk Kalman (F drift 2e4)" if q is None else f"oscillator q {q[0]:g}:{q[1]:g}"
         for t in TARGETS:
             rms, mx, util, sat, tv, lost = res[(args.law, q, t.scenario)]
             print(f"| {name} | {Path(t.scenario).stem}{' (lost)' if lost else ''} | {rms:.4f} | {mx:.4f} | "
