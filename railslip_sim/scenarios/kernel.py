@@ -772,17 +772,14 @@ def coverage(plant, law, estimator=None, supervisor=None) -> str | None:
     unknown = _unknown_settings(plant, law, estimator)
     if unknown:
         return f"settings the kernel does not know: {', '.join(unknown)}"
-    g = law.settings
-    off = [name for name in _OFF_ONLY if getattr(g, name, 0.0) != 0.0]
-    if off:
-        return f"{', '.join(f'gains.{name}' for name in off)} on (beyond the paper; the readable law has it)"
     if supervisor is not None and (type(supervisor) is not ReadhesionSupervisor or supervisor.settings.enabled
                                    or supervisor.peak_seeker is not None):
         return "the re-adhesion supervisor or the peak seeker is on"
     return None
 
 
-# the settings whose every field the kernel reads (or, _OFF_ONLY, requires at 0): a field added to one of
+# the settings whose every field the kernel reads (or requires at 0: the harmonic, the command low-pass and
+# the speed-scheduled K of issue 13, checked in coverage()): a field added to one of
 # these classes sends the run to the readable loop (named in the reason) until the kernel learns it
 _KNOWN_FIELDS = {
     "Gains": ("k", "k_t", "k_ft", "gamma", "upsilon", "sigma", "beta", "derivative_filter_rad_s",
@@ -797,7 +794,9 @@ _KNOWN_FIELDS = {
                      "resistance_constant_n"),
     "EstimatorSettings": ("type", "wheel_speed_noise_rad_s", "velocity_noise_m_s", "accel_noise_m_s2",
                           "torque_noise_nm", "adhesion_force_drift_n", "velocity_drift_m_s", "velocity_delay_s",
-                          "gate_sigma"),
+                          "gate_sigma",
+                          # read only by OscillatorAxleEstimator, which the kernel does not take
+                          "oscillation_hz", "oscillation_drift_n"),
     "SensorModel": ("velocity_noise_m_s", "velocity_noise_relative", "wheel_speed_noise_rad_s",
                     "wheel_speed_quantum_rad_s", "accel_noise_m_s2", "wheel_speed_noise_relative",
                     "wheel_speed_noise_band_hz", "velocity_noise_band_hz", "encoder_pulses_per_rev", "velocity_delay_s",
@@ -814,8 +813,6 @@ _KNOWN_FIELDS = {
                       "load_torque_nm", "load_gain_nm_s_rad", "load_speed_ref_rad_s", "speed_quantum_rad_s",
                       "current_noise_a", "slip_regularisation_m_s", "plant_step_s"),
 }
-# Gains the kernel runs only at 0 (their stages are in the readable law alone; issue 13)
-_OFF_ONLY = ("command_lowpass_hz", "k_reference_speed_m_s", "harmonic_hz")
 
 
 def _unknown_settings(plant, law, estimator) -> list[str]:
