@@ -8,4 +8,4 @@
     base_params_file: ep07_controller.yaml
     law: theorem3_cfb
     gains: {filter_rate_margin: 0.7}
-    supervisor: {enabled: true, glide_rate_1_s: 10.0, hold_s: 0.1, hand_back: peak_seeking}
+    supervisor: {enabled: true, glide_rate_1_s: 10.0, hold_s: 0.1, hand_back: peak_seeking, rail_return_margin: 0.02}

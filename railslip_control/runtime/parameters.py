@@ -179,6 +179,9 @@ CONTROLLER_PARAMETERS: tuple[ParamSpec, ...] = (
        "reference from it to the recovery reference at this rate (first order); 0: step to it", lo=0.0, hi=1e3),
     _p("supervisor.hand_back", _S.hand_back, "-", "after the hold: ramp to s_d, or peak_seeking: climb to the "
        "estimated peak (peak_seeking.*) and ramp to s_d once within settle_band of it", choices=HAND_BACKS),
+    _p("supervisor.rail_return_margin", _S.rail_return_margin, "-", "while holding or seeking, ramp back to s_d "
+       "once the slip is this far below the reference for persistence_s (the rail got better); 0: off",
+       lo=0.0, hi=1.0),
     # -- automatic s_d (railslip_control.estimation.adhesion_observer, docs/adhesion_loss.md; beyond the paper)
     _p("s_d_mode", _PS.mode, "-", "fixed: track s_d; peak_seeking: move it to the peak of the estimated mu(s)",
        choices=S_D_MODES),

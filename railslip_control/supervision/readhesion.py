@@ -61,6 +61,7 @@ STATE_CODES = {OFF: 0.0, NORMAL: 1.0, RECOVERING: 2.0, HOLDING: 3.0, RAMPING: 4.
 HAND_BACK_RAMP = "ramp"
 HAND_BACK_PEAK_SEEKING = "peak_seeking"
 HAND_BACKS = (HAND_BACK_RAMP, HAND_BACK_PEAK_SEEKING)
+RAIL_RETURN_ARM_S = 0.05  # s near the held/sought reference before a shortfall counts as a better rail
 
 
 @dataclass(frozen=True)
@@ -78,6 +79,7 @@ class SupervisorSettings:
     ramp_rate_1_s: float = 0.3
     glide_rate_1_s: float = 0.0
     hand_back: str = HAND_BACK_RAMP
+    rail_return_margin: float = 0.0
 
     def __post_init__(self) -> None:
         if self.hand_back not in HAND_BACKS:
@@ -85,7 +87,7 @@ class SupervisorSettings:
                              f"got {self.hand_back!r}")
         check_positive(self, ("slip_margin", "slip_rate_threshold_1_s", "slip_excess", "recovery_fraction",
                               "settle_band", "ramp_rate_1_s"))
-        check_positive(self, ("persistence_s", "hold_s", "glide_rate_1_s"), allow_zero=True)
+        check_positive(self, ("persistence_s", "hold_s", "glide_rate_1_s", "rail_return_margin"), allow_zero=True)
         if self.recovery_fraction > 1.0:
             raise ValueError("SupervisorSettings.recovery_fraction must be <= 1")
 
@@ -115,6 +117,8 @@ class ReadhesionSupervisor:
         self._left_s = 0.0
         self._target = math.nan
         self._gliding = False
+        self._better_s = 0.0
+        self._armed_s = 0.0
 
     @property
     def state_code(self) -> float:
@@ -131,6 +135,22 @@ class ReadhesionSupervisor:
             return ""
         self._suspect_s += dt_s
         return why if self._suspect_s >= st.persistence_s - 1e-12 else ""
+
+    def _rail_returned(self, shortfall: float, dt_s: float) -> bool:
+        """The slip, after it has been within ``settle_band`` of the held or sought reference for
+        ``RAIL_RETURN_ARM_S``, has fallen below it by ``rail_return_margin`` for ``persistence_s`` on
+        end: the rail carries more than the reference was chosen for. (Unarmed, the undershoot of the
+        re-adhering wheel right after a recovery would count.)"""
+        st = self.settings
+        if st.rail_return_margin <= 0.0:
+            return False
+        if abs(shortfall) < st.settle_band:
+            self._armed_s += dt_s
+        if shortfall <= st.rail_return_margin or self._armed_s < RAIL_RETURN_ARM_S - 1e-12:
+            self._better_s = 0.0
+            return False
+        self._better_s += dt_s
+        return self._better_s >= st.persistence_s - 1e-12
 
     def step(self, s: float, s_rate_1_s: float, s_d: float, s_d_rate_1_s: float,
              dt_s: float, omega_rad_s: float = math.nan, torque_nm: float = math.nan) -> tuple[float, float]:
@@ -153,6 +173,7 @@ class ReadhesionSupervisor:
             self.reference = self._target = sign * st.recovery_fraction * abs(s_d)
             self._suspect_s = 0.0
             self._gliding = False
+            self._armed_s = self._better_s = 0.0
         if self.state == NORMAL:
             return s_d, s_d_rate_1_s
         if self.state == RECOVERING:
@@ -167,6 +188,10 @@ class ReadhesionSupervisor:
                 self.state, self._left_s, self.reference = HOLDING, st.hold_s, self._target
                 return self.reference, 0.0
             return self.reference, rate
+        if self.state in (HOLDING, SEEKING) and self._rail_returned(sign * (self.reference - s), dt_s):
+            self.state, self.reason = RAMPING, "rail returned"  # the ramp, from the reference
+            if self.hand_back_seeker is not None:
+                self.hand_back_seeker.reset()
         if self.state == HOLDING:
             self._left_s -= dt_s
             if self._left_s <= 0.0:

@@ -112,12 +112,17 @@ class _Scheduled:
     limit and lag can reach (the bound row). The rail is read at the plant's own clock
     (``plant.t_s``, as the plant takes it for the period), so the cut starts in the first period
     on the new rail, not one before it (k dt is 2.5 where the plant's summed clock is still
-    2.4999999999998 and keeps the old rail for that period)."""
+    2.4999999999998 and keeps the old rail for that period). With ``delay_periods`` 1 (the causal
+    bound row) it learns of the rail one period late: the cut starts in the first period after the
+    one in which the rail changed, the first sample whose measurement shows the change, which is
+    the earliest any controller can cut."""
 
-    def __init__(self, law, plant, dt_s: float, bang_bang: bool) -> None:
+    def __init__(self, law, plant, dt_s: float, bang_bang: bool, delay_periods: int = 0) -> None:
         self.law, self.plant, self.p, self.dt_s, self.bang_bang = law, plant, plant.params, dt_s, bang_bang
+        self.delay_periods = delay_periods
         self._curve = plant.params.curve_at(0.0)
         self._banging = False
+        self._seen: list = []  # the rail of the last delay_periods periods, oldest first
         self._retune(self._curve)
 
     def __getattr__(self, name):
@@ -133,6 +138,9 @@ class _Scheduled:
 
     def step(self, omega_rad_s, v_m_s, torque_nm, s_d, dt_s, accel_m_s2=0.0, s_d_rate_1_s=0.0):
         curve = self.p.curve_at(self.plant.t_s)
+        if self.delay_periods:  # the causal bound: it learns of the rail delay_periods periods late
+            self._seen.append(curve)
+            curve = self._seen.pop(0) if len(self._seen) > self.delay_periods else self._curve
         if curve != self._curve:
             if self.bang_bang and curve.mu_max < self._curve.mu_max:
                 self._banging, self._past = True, False
@@ -226,14 +234,15 @@ class _ExactModelOracle:
         return clipped
 
 
-REFERENCES = ("bang_bang_bound", "exact_model_oracle")
+REFERENCES = ("bang_bang_bound", "causal_bang_bang_bound", "exact_model_oracle")
 REPORT_LAWS = ("theorem3", "theorem6", "theorem3_cfb", "theorem6_cfb", "theorem3_cfb+peak_seeking")
 
 
 def run_row(name: str, scenario, config_dir):
     """Traces of one law (``config/ep07_<name>.yaml``, ``config/fast_drive/`` for the ``*_fast_drive``
     scenarios; with its estimator and supervisor) or of a
-    reference (``REFERENCES``: the bang-bang bound, after the cut the saturation-aware Theorem 3
+    reference (``REFERENCES``: the bang-bang bound and the causal bang-bang bound (its cut one
+    period later, in the first sample whose measurement shows the rail change), after the cut the saturation-aware Theorem 3
     told the exact plant, supervisor off; the exact-model oracle, :class:`_ExactModelOracle`
     tracking :class:`_OracleReference`) on one scenario file."""
     from railslip_control.runtime.parameters import load_params_file, make_estimator, make_law, make_supervisor
@@ -253,7 +262,8 @@ def run_row(name: str, scenario, config_dir):
     if name in REFERENCES:
         values = {**load_params_file(config_dir / "ep07_theorem3_cfb.yaml"), "supervisor.enabled": False}
         plant = cfg.make_plant()
-        law = _Scheduled(make_law(values), plant, cfg.scenario.control_period_s, name == "bang_bang_bound")
+        law = _Scheduled(make_law(values), plant, cfg.scenario.control_period_s, name != "exact_model_oracle",
+                         delay_periods=1 if name == "causal_bang_bang_bound" else 0)
     else:
         law_name, _, mode = name.partition("+")  # "<law>+peak_seeking": s_d_mode peak_seeking
         values = load_params_file(config_dir / f"ep07_{law_name}.yaml")

@@ -32,7 +32,9 @@ def test_after_a_drop_the_saturation_aware_law_with_the_supervisor_leaves_the_re
     through the whole second and does not settle in it; theorem3_cfb + supervisor (glide and
     peak-seeking hand-back) settles on its reference within 0.4 s, saturates <= 40 % of the second
     and uses >= 70 % of the adhesion in it (before the glide and the hand-back: 41.7 % and 53.9 %),
-    and over the run within 0.5 points of the exact-model oracle (94.8 % vs 95.1 %)."""
+    and over the run 95.6 %, above the exact-model oracle (95.1 %): on the return to the dry rail
+    at 3.5 s the supervisor's rail_return_margin ramps the reference back to s_d at once instead
+    of letting the seeker climb from the wet peak (94.8 % without it)."""
     paper, _ = _run("theorem3", LOSS / "drop_012_moved.yaml")
     aware, supervisor = _run("theorem3_cfb", LOSS / "drop_012_moved.yaml")
     p = drop_figures(paper, 2.5, 80_000.0)
@@ -41,7 +43,7 @@ def test_after_a_drop_the_saturation_aware_law_with_the_supervisor_leaves_the_re
     assert a.utilisation_drop_second >= 0.7 > p.utilisation_drop_second
     assert settling_time(aware, 2.5, reference="reference_slip") < 0.4
     assert settling_time(paper, 2.5) > 0.9
-    assert supervisor.trips >= 1 and a.utilisation_run >= 0.945 > p.utilisation_run
+    assert supervisor.trips >= 1 and a.utilisation_run >= 0.955 > p.utilisation_run
     assert np.min(aware["slip"][aware["t_s"] > 2.5]) > -0.05  # no overshoot into braking slip
 
 
@@ -90,6 +92,12 @@ def test_the_bang_bang_bound_is_below_every_law_and_the_fast_drive_configs_are_d
     law, _ = run_row("theorem3_cfb", LOSS / "drop_020_kept_fast_drive.yaml", CONFIG)
     assert peak_slip(bound, 2.5) < peak_slip(law, 2.5) <= 1.1 * peak_slip(bound, 2.5)
     assert settling_time(law, 2.5, reference="reference_slip") <= 0.15
+    # the acausal bound cuts in the period the rail changes; the causal one a period later, in the
+    # first sample whose measurement shows it, the earliest any controller can: the law is at it
+    # (0.1984 vs 0.1982: 1.124 x the bound, 1.001 x the causal bound)
+    moved_20, _ = run_row("theorem3_cfb", LOSS / "drop_020_moved_fast_drive.yaml", CONFIG)
+    causal, _ = run_row("causal_bang_bang_bound", LOSS / "drop_020_moved_fast_drive.yaml", CONFIG)
+    assert peak_slip(causal, 2.5) <= peak_slip(moved_20, 2.5) <= 1.005 * peak_slip(causal, 2.5)
     moved, _ = run_row("theorem3_cfb", LOSS / "drop_012_moved_fast_drive.yaml", CONFIG)  # trips: glide 60/s
     assert settling_time(moved, 2.5, reference="reference_slip") <= 0.15  # glide 10/s: 0.26 s
     assert drop_figures(moved, 2.5, 80_000.0).utilisation_drop_second >= 0.95

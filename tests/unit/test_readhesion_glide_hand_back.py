@@ -115,3 +115,34 @@ def test_a_caller_without_omega_and_torque_gets_the_ramp_hand_back():
     for _ in range(120):
         ref, _ = sup.step(ref, 0.0, 0.1, 0.0, DT)
     assert sup.state == NORMAL and ref == 0.1
+
+
+def test_a_better_rail_while_seeking_ramps_back_to_s_d_once_armed():
+    """rail_return_margin: after the slip has sat within settle_band of the sought reference for
+    RAIL_RETURN_ARM_S (50 ms), a fall below it by more than the margin (the rail got better) hands
+    on the ramp from the reference; the undershoot of the re-adhering wheel right after the hold
+    (not armed yet) does not count; with the margin 0 (the default) nothing changes."""
+    from railslip_control.supervision.readhesion import RAIL_RETURN_ARM_S
+
+    def seeking(margin):
+        sup = ReadhesionSupervisor(dataclasses.replace(ON, hand_back="peak_seeking", rail_return_margin=margin),
+                                   hand_back_seeker=_seeker())
+        _trip(sup)
+        for _ in range(12):
+            sup.step(0.05, 0.0, 0.1, 0.0, DT, 50.0, 20_000.0)
+        assert sup.state == SEEKING
+        return sup
+
+    sup = seeking(0.02)
+    assert sup.step(0.01, -5.0, 0.1, 0.0, DT, 50.0, 20_000.0)[0] > 0.04 and sup.state == SEEKING  # not armed
+    for _ in range(int(RAIL_RETURN_ARM_S / DT) + 1):
+        ref, _ = sup.step(0.05, 0.0, 0.1, 0.0, DT, 50.0, 20_000.0)
+    assert sup.state == SEEKING
+    ref, rate = sup.step(0.02, -5.0, 0.1, 0.0, DT, 50.0, 20_000.0)  # 0.03 below: the rail got better
+    assert sup.state == RAMPING and sup.reason == "rail returned"
+    assert rate == pytest.approx(ON.ramp_rate_1_s) and ref > 0.04
+    off = seeking(0.0)
+    for _ in range(int(RAIL_RETURN_ARM_S / DT) + 1):
+        off.step(0.05, 0.0, 0.1, 0.0, DT, 50.0, 20_000.0)
+    off.step(0.02, -5.0, 0.1, 0.0, DT, 50.0, 20_000.0)
+    assert off.state == SEEKING
