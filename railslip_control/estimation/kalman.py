@@ -326,7 +326,8 @@ class OscillatorAxleEstimator(AxleEstimator):
 
     def _healthy(self) -> bool:
         x, p = self.x, self.cov
-        return (all(math.isfinite(a) for a in x) and all(math.isfinite(a) for row in p for a in row)
+        # a NaN or inf anywhere makes the sum non-finite (a finite sum that overflows only restarts it)
+        return (math.isfinite(sum(x)) and math.isfinite(sum(map(sum, p)))
                 and p[0][0] > 0.0 and p[1][1] > 0.0 and p[2][2] > 0.0 and abs(x[1]) > 0.5 * self.limits.v_min_m_s)
 
     def _predict(self, torque_nm: float, h: float) -> None:
@@ -346,11 +347,12 @@ class OscillatorAxleEstimator(AxleEstimator):
         f22 = 1.0 - h * (m.resistance_linear_n_s_m + 2.0 * m.resistance_quadratic_n_s2_m2 * abs(v)) / mass
         f23 = h / mass
         p0, p1, p2, p3, p4 = self.cov
-        a = ([f11 * p0[k] + f13 * (p2[k] + p3[k]) for k in range(5)],  # Phi P, row by row
-             [f22 * p1[k] + f23 * (p2[k] + p3[k]) for k in range(5)],
+        p23 = [x + y for x, y in zip(p2, p3)]
+        a = ([f11 * x + f13 * y for x, y in zip(p0, p23)],  # Phi P, row by row
+             [f22 * x + f23 * y for x, y in zip(p1, p23)],
              p2,
-             [c * p3[k] - sn * p4[k] for k in range(5)],
-             [sn * p3[k] + c * p4[k] for k in range(5)])
+             [c * x - sn * y for x, y in zip(p3, p4)],
+             [sn * x + c * y for x, y in zip(p3, p4)])
         q_w = h * st.torque_noise_nm / j
         q = (q_w * q_w, st.velocity_drift_m_s ** 2 * h, st.adhesion_force_drift_n ** 2 * h,
              st.oscillation_drift_n ** 2 * h, st.oscillation_drift_n ** 2 * h)
@@ -362,12 +364,17 @@ class OscillatorAxleEstimator(AxleEstimator):
             cov.append(new)
         self.cov = cov
 
-    def _update_row(self, channel: int, innovation: float, row: tuple[float, ...], r_var: float) -> None:
-        """Scalar measurement update with row H (5 entries) and noise variance r_var."""
+    def _update_row(self, channel: int, innovation: float, row, r_var: float) -> None:
+        """Scalar measurement update with row H (5 entries, or an int i for the unit row e_i) and
+        noise variance r_var."""
         p = self.cov
-        ph = [p[i][0] * row[0] + p[i][1] * row[1] + p[i][2] * row[2] + p[i][3] * row[3] + p[i][4] * row[4]
-              for i in range(5)]
-        s = row[0] * ph[0] + row[1] * ph[1] + row[2] * ph[2] + row[3] * ph[3] + row[4] * ph[4] + r_var
+        if isinstance(row, int):  # H = the unit row e_row: P H is a column of P
+            ph = [p[i][row] for i in range(5)]
+            s = ph[row] + r_var
+        else:
+            ph = [p[i][0] * row[0] + p[i][1] * row[1] + p[i][2] * row[2] + p[i][3] * row[3] + p[i][4] * row[4]
+                  for i in range(5)]
+            s = row[0] * ph[0] + row[1] * ph[1] + row[2] * ph[2] + row[3] * ph[3] + row[4] * ph[4] + r_var
         gate = self.settings.gate_sigma
         if gate > 0.0 and innovation * innovation > gate * gate * s:
             if self._rejects[channel] < GATE_RELEASE:
@@ -377,13 +384,13 @@ class OscillatorAxleEstimator(AxleEstimator):
         self._rejects[channel] = 0
         k = [x / s for x in ph]
         self.x = [x + ki * innovation for x, ki in zip(self.x, k)]
-        self.cov = [[p[i][col] - k[i] * ph[col] for col in range(5)] for i in range(5)]
+        self.cov = [[pi - ki * phc for pi, phc in zip(p_row, ph)] for p_row, ki in zip(p, k)]
 
     def _correct(self, omega: float, v_meas: float, accel: float) -> None:
         m, st = self.model, self.settings
         mass = m.mass_kg
         x = self.x
-        self._update_row(0, omega - x[0], (1.0, 0.0, 0.0, 0.0, 0.0), st.wheel_speed_noise_rad_s ** 2)
+        self._update_row(0, omega - x[0], 0, st.wheel_speed_noise_rad_s ** 2)
         x = self.x
         d = -(m.resistance_linear_n_s_m + 2.0 * m.resistance_quadratic_n_s2_m2 * abs(x[1])) / mass
         delay = st.velocity_delay_s
@@ -392,7 +399,7 @@ class OscillatorAxleEstimator(AxleEstimator):
             self._update_row(1, v_meas - predicted, (0.0, 1.0 - delay * d, -delay / mass, -delay / mass, 0.0),
                              st.velocity_noise_m_s ** 2)
         else:
-            self._update_row(1, v_meas - x[1], (0.0, 1.0, 0.0, 0.0, 0.0), st.velocity_noise_m_s ** 2)
+            self._update_row(1, v_meas - x[1], 1, st.velocity_noise_m_s ** 2)
         if st.accel_noise_m_s2 > 0.0 and math.isfinite(accel):
             x = self.x
             predicted = (x[2] + x[3] - m.resistance_force0(x[1])) / mass

@@ -109,7 +109,8 @@ def main() -> None:
         print(f"{name:<28}{law_ns / 1e3:>10.2f}{pi_ns / 1e3:>10.2f}{law_ns / pi_ns:>8.2f}"
               f"{tracking / total:>10.1%}{saturated / total:>11.1%}{(total - tracking - saturated) / total:>7.1%}")
     values = load_params_file(CONFIG / "ep07_theorem3.yaml")
-    for kind, extra in (("none", {}), ("kalman", {}), ("kalman", {"estimator.accel_noise_m_s2": 0.05})):
+    for kind, extra in (("none", {}), ("kalman", {}), ("kalman", {"estimator.accel_noise_m_s2": 0.05}),
+                        ("kalman_oscillator", {})):
         est_ns, pi_ns = estimator_lockstep({**values, "estimator.type": kind, **extra})
         label = f"estimator {kind}" + (" + accel" if extra else "")
         print(f"{label:<28}{est_ns / 1e3:>10.2f}{pi_ns / 1e3:>10.2f}{est_ns / pi_ns:>8.2f}")
