@@ -1,11 +1,13 @@
 # EP07 bogie, law "theorem3_cfb": Theorem 3 made saturation-aware (bounded T_Nd and command filter,
 # compensated tracking errors; railslip_control/laws/saturation_aware.py) with the re-adhesion
 # supervisor on (railslip_control/supervision/readhesion.py; it glides the reference down from the slip's
-# peak after a trip and hands back through the peak seeker). Beyond the paper: docs/adhesion_loss.md.
+# peak after a trip, hands back through the peak seeker and ramps back to s_d when the rail gets better).
+# Beyond the paper: docs/adhesion_loss.md.
 # The gains are those of ep07_theorem3.yaml (tau = 0.3 s drive, tau_0 = 0.2 s).
 /**:
   ros__parameters:
     base_params_file: ep07_controller.yaml
     law: theorem3_cfb
     gains: {filter_rate_margin: 0.7}
-    supervisor: {enabled: true, glide_rate_1_s: 10.0, hold_s: 0.1, hand_back: peak_seeking, rail_return_margin: 0.02}
+    supervisor: {enabled: true, glide_rate_1_s: 10.0, hold_s: 0.1, hand_back: peak_seeking, rail_return_margin: 0.02,
+                 recovery_fraction: 0.55}

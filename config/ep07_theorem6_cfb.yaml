@@ -12,4 +12,5 @@
       gamma: [0.3, 0.02, 0.02]
       adaptation_reference_speed_m_s: 0.0
       filter_rate_margin: 0.7
-    supervisor: {enabled: true, glide_rate_1_s: 10.0, hold_s: 0.1, hand_back: peak_seeking, rail_return_margin: 0.02}
+    supervisor: {enabled: true, glide_rate_1_s: 10.0, hold_s: 0.1, hand_back: peak_seeking, rail_return_margin: 0.02,
+                 recovery_fraction: 0.55}

@@ -155,3 +155,16 @@ def test_the_exact_model_oracle_row_is_the_reference_for_the_drop():
     assert saturated_fraction(oracle, 80_000.0, 2.5, 3.5) < 0.25
     assert window_utilisation(oracle, 2.5, 3.5) > window_utilisation(law, 2.5, 3.5) + 0.015
     assert np.all(np.isfinite(oracle["torque_command_nm"][after]))
+
+
+def test_after_a_low_adhesion_patch_the_supervisor_is_back_before_the_rail_returns():
+    """mu_max 0.15 with s_max 0.06 from 2.0 to 2.6 s: theorem3_cfb with the shipped supervisor
+    (recovery_fraction 0.55, rail_return_margin 0.02) settles on its reference within 0.45 s and
+    uses >= 72 % of the adhesion in the patch second (74.2 %; with recovery_fraction 0.5 it was
+    still holding when the patch ended: 0.64 s, 65.5 %), over the run above the exact-model oracle
+    (95.8 % vs 95.5 %)."""
+    from railslip_sim.evaluation.adhesion_loss import run_row, window_utilisation
+
+    law, _ = run_row("theorem3_cfb", LOSS / "patch_return.yaml", CONFIG)
+    assert settling_time(law, 2.0, reference="reference_slip") <= 0.45
+    assert window_utilisation(law, 2.0, 3.0) >= 0.72 and window_utilisation(law, 0.5) >= 0.955
