@@ -6,7 +6,9 @@
 # force model (estimator.type kalman_oscillator, cost 90.3; with the plain kalman filter 20 %). Braking started at 6 m/s
 # loses the slip with K = 150 (the open-loop pole grows like 1/v): K is scheduled as K (10/v)^2
 # below 10 m/s (gains.k_reference_speed_m_s). Not the default file because the compiled kernel
-# (railslip_sim/scenarios/kernel.py) does not run these stages yet; see docs/tuning.md.
+# (railslip_sim/scenarios/kernel.py) does not run these stages yet, and because the 2 Hz is
+# load-bearing: on a plant oscillating at 1.5 Hz (with noise) or 4 Hz (even clean) these files lose
+# the slip where the shipped ones hold; see docs/tuning.md.
 # tuned by railslip_sim.tools.tune (docs/tuning.md), cost 192.606:
 #   python -m railslip_sim.tools.tune --law theorem3 --set gains.harmonic_hz=2.0 gains.harmonic_phase_lead_rad=1.4 gains.gamma_harmonic=3 gains.k=150 gains.beta=700 gains.k_ft=700 gains.k_reference_speed_m_s=10 gains.gamma=6.33:0.42:0.42 --jobs 2
 #   then: --base config/noise/ep07_theorem3.yaml --set estimator.type=kalman_oscillator estimator.adhesion_force_drift_n=1500 estimator.oscillation_drift_n=300 estimator.oscillation_hz=2.0
