@@ -105,7 +105,8 @@ class ControllerNode(LifecycleNode):
         self._state_every = int(self.values["state_publish_every"])
         self._last_status = None
         # several joints: controller_state is one named vector, <joint>/<field> (names.joint_fields)
-        self._state_names = list(C.joint_fields(C.CONTROLLER_STATE_FIELDS, self.joints))
+        names = C.joint_fields(C.CONTROLLER_STATE_FIELDS, self.joints)
+        self._joints_state_msg = C.named_vector_msg(0, names, (0.0,) * len(names))  # reused, as _state_msg
         self._states = [(float("nan"),) * len(C.CONTROLLER_STATE_FIELDS) for _ in self.joints]
         self._last_statuses: list[str | None] = [None] * len(self.joints)
         self.create_service(SetBool, "~/enable", self.on_enable)
@@ -326,8 +327,8 @@ class ControllerNode(LifecycleNode):
                     self.cores[i].note_published(out, now)
             if publish_state:
                 states = self._states
-                self.state_pub.publish(C.named_vector_msg(
-                    stamp, self._state_names, [state[f] for f in range(len(C.CONTROLLER_STATE_FIELDS))
+                self.state_pub.publish(C.set_named_vector(
+                    self._joints_state_msg, stamp, [float(state[f]) for f in range(len(C.CONTROLLER_STATE_FIELDS))
                                                for state in states]))
 
     # -- watchdog, enable, parameters, diagnostics ------------------------------------------------
