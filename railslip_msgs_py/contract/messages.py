@@ -199,6 +199,16 @@ def torque_commands_from_msg(msg: JointState) -> dict[str, float]:
     return dict(zip(msg.name, (float(t) for t in msg.effort)))
 
 
+def merge_answers(answers: dict[str, float], row: dict[str, float]) -> dict[str, float]:
+    """Add one torque_command's joints to the answers to one sample (lockstep, several joints):
+    the first command of a joint stamped with the sample is its answer. A controller that has
+    answered and waits for the other joints' controllers sends its (frozen-clock) watchdog ramps
+    with the stamp of its last answered sample, i.e. this one; they must not replace the answer."""
+    for joint, torque in row.items():
+        answers.setdefault(joint, torque)
+    return answers
+
+
 # -- the driver's demand ----------------------------------------------------------------------
 def traction_demand_msg(t_ns: int, joints, torques_nm) -> JointState:
     """traction_demand: effort[i] = the driver's torque demand D for ``joints[i]`` [N m] at the

@@ -75,10 +75,9 @@ class FourAxleMonitor:
         qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=5000, reliability=ReliabilityPolicy.RELIABLE)
 
         def by_joint(store):
-            def callback(msg):  # the first value per stamp and joint: the answer to the sample, not the
-                row = store.setdefault(C.stamp_ns(msg), {})  # exit's 0 N m stamped with the last sim time
-                for joint, value in zip(msg.name, msg.effort):
-                    row.setdefault(joint, float(value))
+            def callback(msg):  # the first value per stamp and joint: the answer to the sample, not a
+                C.merge_answers(store.setdefault(C.stamp_ns(msg), {}),  # watchdog ramp or the exit's 0 N m
+                                dict(zip(msg.name, (float(e) for e in msg.effort))))  # stamped with it
             return callback
 
         self.node.create_subscription(JointState, "/" + C.GROUND_TRUTH, lambda m: self.truth.__setitem__(

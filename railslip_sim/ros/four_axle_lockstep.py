@@ -77,7 +77,7 @@ def simulator_main(argv: list[str] | None = None) -> int:
             row = C.torque_commands_from_msg(msg)
         except C.ContractError:
             return
-        answers.setdefault(C.stamp_ns(msg), {}).update(row)
+        C.merge_answers(answers.setdefault(C.stamp_ns(msg), {}), row)  # the first command per joint
 
     wheel_pub = node.create_publisher(JointState, "/wheel_speed", control_qos())
     vel_pub = node.create_publisher(TwistStamped, "/vehicle_velocity", control_qos())

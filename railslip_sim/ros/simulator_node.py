@@ -293,8 +293,7 @@ class SimulatorNode(Node):
         if self.values["mode"] == "lockstep":
             if not self.awaiting or stamp != self.k * self.period_ns:
                 return  # not an answer to the sample in flight (a watchdog command, a late one)
-            answers = self._answers.setdefault(stamp, {})
-            answers.update(row)
+            answers = C.merge_answers(self._answers.setdefault(stamp, {}), row)  # the first per joint
             if len(answers) < len(self.joints):
                 return
             del self._answers[stamp]

@@ -134,3 +134,17 @@ def test_several_joints_need_joint_effort_and_separate_topics(extra, words):
     with pytest.raises(ValueError, match=words):
         ControllerCore(values)
     assert not P.validate({**P.defaults(), "joints": JOINTS, "torque_input": "joint_effort"})
+
+
+def test_a_joints_first_command_for_a_sample_is_its_answer():
+    """Lockstep with per-axle controllers: axle_1 answers sample k, then (still waiting for the
+    others, its wall-clock watchdog running) ramps with the stamp of its last answered sample, k;
+    the simulator steps with axle_1's answer, not the ramp (seen over DDS under load: axle 1 got
+    62.5 -> 44.8 kN m instead of the law's -80 kN m, and the run left the offline one)."""
+    from railslip_msgs_py.contract.messages import merge_answers
+
+    answers = merge_answers({}, {"axle_1": -80_000.0})
+    merge_answers(answers, {"axle_1": 44_845.1})  # the watchdog's ramp, same stamp
+    merge_answers(answers, {"axle_2": 62_500.0, "axle_3": 62_500.0})
+    merge_answers(answers, {"axle_4": 62_500.0, "axle_1": 0.0})
+    assert answers == {"axle_1": -80_000.0, "axle_2": 62_500.0, "axle_3": 62_500.0, "axle_4": 62_500.0}
