@@ -40,8 +40,10 @@ sys.path.insert(0, str(REPO))
 def scenario_file(minutes: float, folder: Path) -> Path:
     """The Sec. 3 plant and law at s_d = 0.1 for the whole run, with the mass of a heavy train on
     the one driven axle (5 000 t, the EP07's axle load N = 196.2 kN): the train gains ~0.01 m/s per
-    second, so an hour stays inside the speed band and the slip is held throughout (a 30 s
-    check: RMS slip error 0.0005, 99.9 % adhesion utilisation)."""
+    second, so an hour stays inside the speed band (10 -> 48 m/s) and the slip is held throughout (RMS
+    slip error 0.00024 over the hour). Theorem 3 of config/ep07_theorem3.yaml on the readings
+    (estimator.type none): the shipped Kalman stage's model has the 20 t bogie's mass, and with the
+    5 000 t train its predicted v is so wrong that the wheel spins (slip 0.5-1.9 for the hour)."""
     doc = yaml.safe_load((REPO / "config" / "ep07_sec3.yaml").read_text())
     p = doc["/**"]["ros__parameters"]  # its base_params_file is looked up in the config folder
     p["duration_s"] = 60.0 * minutes
@@ -55,7 +57,7 @@ def runner_bag(minutes: float, folder: Path) -> Path:
     """``minutes`` of the offline runner's bag, written once and reused: the run of
     ``experiment.run_files`` (the compiled closed-loop kernel with the shipped Theorem 3 pipeline) and
     ``write_run_bag`` through the project's BagWriter, what ``experiment --bag`` does (without its
-    traces.npz and plots)."""
+    traces.npz and plots), with the estimation stage off (see scenario_file)."""
     from railslip_control.paths import config_dir
     from railslip_control.runtime.parameters import current_map, load_params_file
     from railslip_sim.ros.bag_rerun import write_run_bag
@@ -68,11 +70,14 @@ def runner_bag(minutes: float, folder: Path) -> Path:
     folder.mkdir(parents=True, exist_ok=True)
     scenario = scenario_file(minutes, folder)
     controller = config_dir() / "ep07_theorem3.yaml"
+    raw = folder / "estimator_none.yaml"  # see scenario_file: the law on the readings
+    raw.write_text(yaml.safe_dump({"/**": {"ros__parameters": {"estimator": {"type": "none"}}}}))
     started = time.perf_counter()
-    traces, _, _, _ = run_files(scenario, [controller], say=lambda path: print(f"offline loop: {path}", file=sys.stderr))
+    traces, _, _, _ = run_files(scenario, [controller, raw],
+                                say=lambda path: print(f"offline loop: {path}", file=sys.stderr))
     ran = time.perf_counter() - started
     target.mkdir(parents=True, exist_ok=True)
-    write_run_bag(traces, bag, current_map(load_params_file(controller)))
+    write_run_bag(traces, bag, current_map(load_params_file(controller, raw)))
     print(f"wrote {bag} ({minutes:g} min of 1 kHz data): the run {ran:.0f} s, the bag "
           f"{time.perf_counter() - started - ran:.0f} s", file=sys.stderr)
     return bag
