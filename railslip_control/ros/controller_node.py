@@ -38,6 +38,7 @@ from __future__ import annotations
 
 import signal
 import sys
+import time
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -126,7 +127,9 @@ class ControllerNode(LifecycleNode):
         return None if now == 0 else now
 
     def wall_ns(self) -> int:
-        return self._steady.now().nanoseconds
+        # the steady clock (rcutils' steady time is CLOCK_MONOTONIC, as time.monotonic_ns, without an
+        # rclpy Time object per call: this runs several times a sample)
+        return time.monotonic_ns()
 
     # -- lifecycle --------------------------------------------------------------------------------
     def on_configure(self, state) -> TransitionCallbackReturn:

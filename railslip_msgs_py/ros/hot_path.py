@@ -90,6 +90,8 @@ class HotLoop:
         self.on_period = on_period
         self.taken = 0  # messages taken by this loop
         self.served = 0  # executor callbacks served
+        self.waits = 0  # waits on the hot wait set
+        self.empty_waits = 0  # ... that handed over no message (timeouts, or a message another took)
         self._wait_set = None
         self._held: tuple = ()
         self._clock_subs: list = []
@@ -123,7 +125,10 @@ class HotLoop:
         except InvalidHandle:  # destroyed between two waits: the next wait has the new set
             self._held = ()
             return 0
-        return sum(self._take_all(sub) for sub in ready)
+        self.waits += 1
+        n = sum(self._take_all(sub) for sub in ready)
+        self.empty_waits += n == 0
+        return n
 
     def _take_all(self, sub) -> int:
         """Take and handle every message queued on ``sub`` (a stalled process finds several: each
@@ -142,8 +147,8 @@ class HotLoop:
             sub.callback(taken[0])
 
     def summary(self) -> str:
-        return (f"hot loop: {self.taken} messages taken from the input wait set, {self.served} executor "
-                f"callbacks served between samples")
+        return (f"hot loop: {self.taken} messages taken from the input wait set in {self.waits} waits "
+                f"({self.empty_waits} without a message), {self.served} executor callbacks served between samples")
 
     def due(self) -> bool:
         return time.monotonic_ns() >= self._next_ns

@@ -3,6 +3,7 @@
 and against this test acting as the vehicle-bus gateway."""
 
 import math
+import re
 import signal
 import time
 
@@ -10,6 +11,8 @@ import numpy as np
 import pytest
 import yaml
 from cases import CONFIG, run_case
+from lifecycle_msgs.msg import Transition
+from lifecycle_msgs.srv import ChangeState, GetState
 from ros_harness import RosHarness, next_domain_id
 
 from railslip_msgs_py.contract import messages as C
@@ -24,6 +27,7 @@ PERIOD_NS = 1_000_000
 GATEWAY = ("watchdog_timeout_s:=0.5", "stamps.max_age_s:=60.0", "limits.torque_ramp_nm_s:=1000000.0")
 RAMP_NM_S = 1e6
 CODES = C.STATUS_CODES
+STATUS = {code: name for name, code in CODES.items()}
 
 
 @pytest.fixture
@@ -155,6 +159,49 @@ def test_disabled_controller_publishes_zero_until_enabled(ros):
     mark = len(ros.commands)
     _feed(ros, k, 20)
     assert any(c[2] != 0.0 for c in ros.commands[mark:])
+
+
+def _transition(ros, transition_id: int) -> bool:
+    request = ChangeState.Request(transition=Transition(id=transition_id))
+    return ros._call(ChangeState, "/railslip_controller/change_state", request).success
+
+
+def test_lifecycle_deactivate_ramps_to_zero_and_sigterm_leaves_at_zero_on_the_hot_loop(ros):
+    """The hot loop (the default, railslip_msgs_py/ros/hot_path.py) serves the lifecycle services
+    between samples: after ~/change_state deactivate every sample is answered on a ramp to 0 N m
+    (status disabled), ~/get_state says inactive; activate brings the law back; SIGTERM ends the
+    node with one last 0 N m and exit 0; and the node says its hot loop took the samples."""
+    ctl = ros.start("railslip_control.ros.controller_node", CONFIG / "ep07_theorem3.yaml", "start_enabled:=true",
+                    *GATEWAY)
+    ros.wait_for_controller()
+    k = _feed(ros, _prime(ros), 30)
+    assert max(abs(c[2]) for c in ros.commands) > 1000.0, [STATUS[int(st["status_code"])] for st in ros.states]
+    assert _transition(ros, Transition.TRANSITION_DEACTIVATE)
+    first_after = k  # every sample from here on is stepped after the transition
+    k = _feed(ros, k, 150)  # |T| < 80 kN m at 1 MN m/s: at 0 within 80 samples
+    last = (k - 1) * PERIOD_NS
+    ros.spin_until(lambda: any(c[1] == last for c in ros.commands), 10.0, "the answer to the last sample")
+    after = [abs(c[2]) for c in ros.commands if c[1] >= first_after * PERIOD_NS]
+    assert len(after) >= 140 and after[-1] == 0.0 and after[-60:] == [0.0] * 60
+    assert all(b <= a for a, b in zip(after, after[1:])), "the ramp to 0 is monotone"
+    assert ros.states[-1]["status_code"] == CODES["disabled"]
+    state = ros._call(GetState, "/railslip_controller/get_state", GetState.Request()).current_state
+    assert state.label == "inactive"
+    assert _transition(ros, Transition.TRANSITION_ACTIVATE)
+    mark = len(ros.commands)
+    k = _feed(ros, k, 50)
+    assert any(c[2] != 0.0 for c in ros.commands[mark:])
+    before = len(ros.commands)
+    ctl.send_signal(signal.SIGTERM)
+    code = ctl.wait(15)
+    ros.spin_for(0.3)
+    log = ros.log(ctl)
+    assert code == 0, log[-2000:]
+    assert len(ros.commands) > before and ros.commands[-1][2] == 0.0 and "0 N m published" in log
+    # each answered sample's wheel_speed was taken by the hot loop (the executor never waits on the inputs)
+    taken = re.search(r"hot loop: (\d+) messages taken", log)
+    answered = {c[1] for c in ros.commands if c[1] >= 0 and c[1] % PERIOD_NS == 0 and c[1] <= last + 50 * PERIOD_NS}
+    assert taken and int(taken.group(1)) >= len(answered) >= 200, log[-2000:]  # 230 fed after priming
 
 
 def test_bad_input_is_rejected_counted_and_never_acted_on(ros):
