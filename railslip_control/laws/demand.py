@@ -116,6 +116,13 @@ class DemandRule:
                            s_d_rate_1_s=s_d_rate_1_s)
         finally:
             law.command_window = None
+        self.record(law, t_z, demand_nm)
+        return t_z
+
+    def record(self, law: SlipLaw, t_z: float, demand_nm: float) -> None:
+        """After the law's step under the window: ``law_nm`` and the mode flag (``demand_nm``: the
+        plain window's demand edge; ``capped`` set by the caller). The controller core calls it
+        when it ran the law itself (``vehicle.control``)."""
         tracked = law.status in ("tracking", "saturated")
         if not tracked:
             self.law_nm = math.nan
@@ -126,4 +133,3 @@ class DemandRule:
         else:
             self.law_nm = t_z  # the law's command (0 when it would reverse the torque)
         self.update_mode(demand_nm, self.law_nm)
-        return t_z

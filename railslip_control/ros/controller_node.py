@@ -36,6 +36,7 @@ joint) while the ROS context is still up, wait for it to be acknowledged, and ex
 
 from __future__ import annotations
 
+import math
 import signal
 import sys
 import time
@@ -55,7 +56,7 @@ from std_srvs.srv import SetBool
 
 from railslip_control.paths import config_dir
 from railslip_control.runtime import parameters as P
-from railslip_control.runtime.core import ControllerCore
+from railslip_control.runtime.core import ControllerCore, VehicleStage
 from railslip_control.runtime.realtime import SchedulingError, apply_scheduling
 from railslip_msgs_py.contract import messages as C
 from railslip_msgs_py.ros.hot_path import (
@@ -85,6 +86,7 @@ class ControllerNode(LifecycleNode):
         self.single = len(self.joints) == 1
         self.core: ControllerCore | None = None  # the first joint's core
         self.cores: tuple[ControllerCore, ...] = ()
+        self.vehicle: VehicleStage | None = None  # vehicle.control over the cores (several joints)
         self.lifecycle = "unconfigured"
         self.config_error = ""
         self._subscriptions_in: list = []
@@ -137,6 +139,8 @@ class ControllerNode(LifecycleNode):
             sim_time = bool(self.get_parameter("use_sim_time").value)
             self.cores = tuple(ControllerCore({**self.values, "start_enabled": False}, sim_time=sim_time)
                                for _ in self.joints)
+            # vehicle.control: the vehicle-level stage over the cores (docs/four_axle.md); plain: none
+            self.vehicle = VehicleStage(self.cores, self.values) if self.values["vehicle.control"] != "plain" else None
         except ValueError as exc:
             self.config_error = str(exc)
             self.get_logger().error(f"configure failed: {exc}")
@@ -216,6 +220,7 @@ class ControllerNode(LifecycleNode):
         self._subscriptions_in = []
         self.core = None
         self.cores = ()
+        self.vehicle = None
         self.lifecycle = label
 
     # -- inputs -----------------------------------------------------------------------------------
@@ -258,13 +263,25 @@ class ControllerNode(LifecycleNode):
                     return
             now, wall = self.clock_ns(), self.wall_ns()
             outs = []
-            for i, core in enumerate(cores):
-                if per_joint:
+            samples = []
+            if per_joint:  # every joint decoded before any core acts: the vehicle stage sees the whole sample
+                for i, core in enumerate(cores):
                     try:
-                        sample = decode(msg, joints[i])
+                        samples.append(decode(msg, joints[i]))
                     except C.ContractError as exc:
+                        samples.append(None)
                         core.reject(topic, "contract")
                         self.get_logger().warning(str(exc), throttle_duration_sec=1.0)
+                if self.vehicle is not None:
+                    if topic == C.WHEEL_SPEED:
+                        self.vehicle.observe_torques(C.stamp_ns(msg), [s.extra if s is not None else math.nan
+                                                                       for s in samples])
+                    elif topic == C.TRACTION_DEMAND:
+                        self.vehicle.observe_demands([s.value if s is not None else math.nan for s in samples])
+            for i, core in enumerate(cores):
+                if per_joint:
+                    sample = samples[i]
+                    if sample is None:
                         continue
                 else:
                     sample = shared

@@ -40,6 +40,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from railslip_control.laws.demand import demand_window
+from railslip_control.supervision.vehicle import VEHICLE_CONTROLS, VehicleController
 from railslip_control.runtime import parameters as P
 from railslip_control.supervision.input_monitor import OUT_OF_ORDER, VALUE_REASONS, InputMonitor
 from railslip_msgs_py.contract.names import (
@@ -118,6 +119,7 @@ class ControllerCore:
         self.log: list[str] = []  # ERROR lines for the node's logger (drained by the node)
         self._ramp_in = False
         self._retune_pending = False
+        self.vehicle: tuple[VehicleStage, int] | None = None  # (the stage over the node's cores, this joint)
         # watchdog
         self.last_trigger_wall_ns: int | None = None  # wall time of the last accepted wheel-speed sample
         self.last_trigger_ns: int | None = None  # its stamp
@@ -336,7 +338,16 @@ class ControllerCore:
         previous = self.applied_nm
         ramp_in = self._ramp_in or (previous is not None and self.status not in TRACKING_STATUSES + ("ramping",))
         window = (previous - ramp, previous + ramp) if ramp_in else None
-        demand = self._demand_window(x["s_d"])
+        plain = None
+        if self.vehicle is not None:  # the vehicle stage: this joint's reference, demand and cap
+            try:
+                x, demand, plain = self.vehicle[0].axle(self.vehicle[1], t_ns, dt_s, x)
+            except (ArithmeticError, ValueError) as exc:
+                self.events["vehicle_stage_failed"] += 1
+                self.log.append(f"vehicle stage failed at {t_ns} ns ({exc}): torque ramps to 0")
+                return self._hold(t_ns, "invalid_input", dt_s, torque_nm)
+        else:
+            demand = self._demand_window(x["s_d"])
         if demand is not None:
             window = demand if window is None else _within(window, demand)
         law.command_window = window
@@ -359,6 +370,12 @@ class ControllerCore:
             law.command_nm = previous if previous is not None else 0.0
             return self._hold(t_ns, "invalid_input", dt_s, torque_nm)
         status = law.status
+        short = False
+        if plain is not None:  # the demand rule's mode flag, as DemandRule.step keeps it
+            rule = self.vehicle[0].controller.rules[self.vehicle[1]]
+            rule.capped = demand != plain
+            rule.record(law, command, plain[0] if x["s_d"] < 0.0 else plain[1])
+            short = rule.limiting or rule.capped
         # bound by the demand (not the ramp): the demand is applied, the ramp-in is over
         demand_bound = demand is not None and law.window_bound and (
             abs(command - (demand[0] if x["s_d"] < 0.0 else demand[1])) <= 1e-9 * max(1.0, abs(command)))
@@ -370,7 +387,8 @@ class ControllerCore:
             status_limited = True  # a guard inside the law: it ramps at the same rate
         else:
             status_limited = ramp_in
-        return self.output(t_ns, self._limit(command, self._ramp_dt_s(t_ns, dt_s), status_limited), status, torque_nm)
+        return self.output(t_ns, self._limit(command, self._ramp_dt_s(t_ns, dt_s), status_limited), status, torque_nm,
+                           short=short)
 
     def _demand_window(self, s_d: float) -> tuple[float, float] | None:
         """The driver's demand as a command window (``demand.*``; railslip_control.laws.demand):
@@ -429,13 +447,17 @@ class ControllerCore:
             command = min(max(command, previous - step), previous + step)
         return min(max(command, -t_max), t_max)
 
-    def output(self, t_ns: int, command: float, status: str, torque_nm: float, step: bool = True) -> StepOutput:
+    def output(self, t_ns: int, command: float, status: str, torque_nm: float, step: bool = True,
+               short: bool = False) -> StepOutput:
         law = self.law
         if step or self._wd_kind != "frozen":  # a frozen clock's watchdog leaves the loop's state alone
             self.applied_nm = command
             law.command_nm = command
             self.status = status
             self._last_output = (t_ns, step)
+            if self.vehicle is not None:  # for the next period's redistribution
+                self.vehicle[0].commands_nm[self.vehicle[1]] = command
+                self.vehicle[0].short[self.vehicle[1]] = short
         state = (law.s, law.s_d, law.error, law.t_nd, law.torque_error, *law.adaptive_state(),
                  torque_nm, command, float(STATUS_CODES.get(status, -1)), *self.estimator.state(),
                  self.requested_slip, self.supervisor.state_code, float(self.supervisor.trips))
@@ -584,3 +606,68 @@ class ControllerCore:
         for name, count in sorted({**self.events, **self.monitor.events}.items()):
             kv.append((f"events.{name}", str(count)))
         return level, message, kv
+
+
+class VehicleStage:
+    """The vehicle-level control of :mod:`railslip_control.supervision.vehicle` over a node's
+    per-joint cores (``vehicle.control``, a preset of ``VEHICLE_CONTROLS``; beyond the paper): one
+    :class:`~railslip_control.supervision.vehicle.VehicleController` whose laws are the cores' laws,
+    driven in its three phases from the cores' steps, with the offline runner's arithmetic
+    (``railslip_sim.scenarios.four_axle.run_four_axle``):
+
+    - the first core to act on a sample stamp runs :meth:`VehicleController.begin` for the period:
+      redistribution from the previous period's published commands and mode flags, the odometer
+      x_1 += v dt (v: that core's vehicle velocity after the estimation stage, dt its stamp gap),
+      the coordinator's caps from every joint's T_N of the sample (:meth:`observe_torques`);
+    - each core acting on the sample takes its reference s_ref (margin, supervisor), its demand D
+      (the driver's, after redistribution) and its cap (:meth:`axle`); its law runs under the
+      window demand_window(D, T_max, braking, cap), cut to the core's ramp-in window as ever.
+
+    Only a core that acts (inputs fresh and accepted, enabled, no watchdog) reaches the stage: a
+    held joint ramps to 0 whatever the stage says, and counts as not short of its demand.
+    The drivers' demands come from :meth:`observe_demands` (``demand.source: topic``, every
+    joint's D of the newest traction_demand, taken by the node before any core sees it: a core
+    may act on a sample before the others have their demand of it) or ``demand.torque_nm``."""
+
+    def __init__(self, cores, values) -> None:
+        self.cores = tuple(cores)
+        n = len(self.cores)
+        self.controller = VehicleController([c.law for c in self.cores], tuple(values["vehicle.axle_offsets_m"]),
+                                            VEHICLE_CONTROLS[values["vehicle.control"]])
+        self.torque_max_nm = self.controller.torque_max_nm
+        self.demand_topic = self.cores[0].demand_topic
+        self.stamp_ns: int | None = None
+        self._torques_nm = [math.nan] * n
+        self._torques_stamp_ns: int | None = None
+        self._demands_nm = [0.0] * n
+        self.commands_nm = [0.0] * n
+        self.short = [False] * n
+        for i, core in enumerate(self.cores):
+            core.vehicle = (self, i)
+
+    def observe_torques(self, stamp_ns: int, torques_nm) -> None:
+        """Every joint's T_N of the wheel_speed sample at ``stamp_ns`` (NaN: a joint missing)."""
+        self._torques_stamp_ns, self._torques_nm = stamp_ns, list(torques_nm)
+
+    def observe_demands(self, demands_nm) -> None:
+        """Every joint's D of the newest traction_demand (NaN: a joint missing); a non-finite or
+        implausible one counts as 0 (its core holds that joint)."""
+        limit = float(self.cores[0].values["plausibility.torque_max_nm"])
+        self._demands_nm = [d if math.isfinite(d) and abs(d) <= limit else 0.0 for d in demands_nm]
+
+    def axle(self, i: int, t_ns: int, dt_s: float, x: dict[str, float]):
+        """Joint ``i`` acts on the sample at ``t_ns`` with the inputs ``x``: returns (x with s_d =
+        its reference, the capped demand window, the plain demand window)."""
+        ctrl = self.controller
+        if self.stamp_ns != t_ns:
+            self.stamp_ns = t_ns
+            ctrl.finish(self.commands_nm, self.short)
+            torques = self._torques_nm if self._torques_stamp_ns == t_ns else [math.nan] * len(self.cores)
+            demands = self._demands_nm if self.demand_topic else [
+                float(c.values["demand.torque_nm"]) for c in self.cores]
+            ctrl.begin(x["v_m_s"], torques, list(demands), dt_s)
+        s_ref, cap = ctrl.axle(i, x["omega_rad_s"], x["v_m_s"], x["torque_nm"], x["s_d"], dt_s)
+        braking = s_ref < 0.0
+        d = ctrl.demands_nm[i]
+        return ({**x, "s_d": s_ref}, demand_window(d, self.torque_max_nm, braking, cap),
+                demand_window(d, self.torque_max_nm, braking))

@@ -26,6 +26,7 @@ from railslip_control.models.tsk_adhesion import TSKAdhesionModel
 from railslip_control.estimation.adhesion_observer import S_D_MODES, PeakSeeker, PeakSeekingSettings
 from railslip_control.paths import config_dir
 from railslip_control.supervision.readhesion import HAND_BACKS, ReadhesionSupervisor, SupervisorSettings
+from railslip_control.supervision.vehicle import VEHICLE_CONTROLS
 from railslip_msgs_py.contract.parameters import (  # noqa: F401  (ParamSpec, flatten_params: used by others)
     BASE_PARAMS_FILE,
     ParamSpec,
@@ -158,6 +159,14 @@ CONTROLLER_PARAMETERS: tuple[ParamSpec, ...] = (
        choices=("parameter", "topic")),
     _p("demand.stale_after_s", 0.5, "s", "demand.source topic: a traction_demand older than this (against "
        "wheel_speed's stamp), or none yet: the torque ramps to 0 (traction cut off)", lo=0.0, lo_open=True, hi=60.0),
+    # -- vehicle-level control over the joints' laws (railslip_control.supervision.vehicle, docs/four_axle.md)
+    _p("vehicle.control", "plain", "-", "several joints: the vehicle-level stage over the per-joint cores (a "
+       "preset of VEHICLE_CONTROLS: fast cut, coordinator, redistribution, leading-axle margin; beyond the "
+       "paper); plain: the per-joint laws under the demand rule alone", read_only=True,
+       choices=tuple(VEHICLE_CONTROLS)),
+    _p("vehicle.axle_offsets_m", (0.0, 2.7, 10.5, 13.2), "m", "d_i: how far joint i runs behind the first "
+       "(one per joint; the coordinator's spots; default: the EP07 plant's)", lo=0.0, hi=1000.0,
+       read_only=True, variable_length=True),
     # -- the re-adhesion supervisor above the law (railslip_control.supervision.readhesion, docs/adhesion_loss.md)
     _p("supervisor.enabled", _S.enabled, "-", "shape the law's slip reference on macro-slip (beyond the paper)"),
     _p("supervisor.slip_margin", _S.slip_margin, "-", "trip when the slip is this far beyond the reference "
@@ -343,6 +352,22 @@ def hard_limit_reasons(v: dict[str, Any]) -> list[str]:
                        f"one drive's current); got {v['torque_input']!r}")
     if len(joints) > 1 and v["input_topics"] == "drive_state":
         reasons.append(f"joints has {len(joints)} axles: input_topics must be separate (drive_state carries one axle)")
+    if v["vehicle.control"] != "plain":
+        offsets = tuple(v["vehicle.axle_offsets_m"])
+        if len(joints) < 2:
+            reasons.append(f"vehicle.control {v['vehicle.control']!r} needs several joints; got {list(joints)}")
+        elif len(offsets) != len(joints):
+            reasons.append(f"vehicle.axle_offsets_m needs one offset per joint ({len(joints)}); got {list(offsets)}")
+        elif any(b < a for a, b in zip(offsets, offsets[1:])):
+            reasons.append(f"vehicle.axle_offsets_m must grow from the first joint back; got {list(offsets)}")
+        if not v["demand.enabled"]:
+            reasons.append("vehicle.control other than plain needs demand.enabled (it acts through the demand rule)")
+        st = VEHICLE_CONTROLS[v["vehicle.control"]]
+        for scale in (st.slip_scale, st.braking_slip_scale):
+            if scale is not None and len(scale) != len(joints):
+                reasons.append(f"vehicle.control {v['vehicle.control']!r} is set for {len(scale)} joints; "
+                               f"got {len(joints)}")
+                break
     if len(set(joints)) != len(joints):
         reasons.append(f"joints must not repeat a name; got {list(joints)}")
     two_periods = 2.0 * float(v["control_period_s"])

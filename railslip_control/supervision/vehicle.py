@@ -51,8 +51,8 @@ from railslip_control.checks import check_positive
 from railslip_control.laws.demand import DemandRule
 from railslip_control.supervision.readhesion import ReadhesionSupervisor, SupervisorSettings
 
-__all__ = ["AxleCoordinator", "CoordinatorSettings", "FastCut", "FastCutSettings", "VehicleController",
-           "VehicleSettings", "arrival_command", "redistribute", "time_to_go"]
+__all__ = ["VEHICLE_CONTROLS", "VEHICLE_SUPERVISOR", "AxleCoordinator", "CoordinatorSettings", "FastCut",
+           "FastCutSettings", "VehicleController", "VehicleSettings", "arrival_command", "redistribute", "time_to_go"]
 
 
 # -- the coordinator -------------------------------------------------------------------------------
@@ -293,7 +293,22 @@ class VehicleController:
 
     def step(self, omegas_rad_s, v_m_s: float, torques_nm, demand_nm, s_d: float, dt_s: float,
              accel_m_s2: float = 0.0) -> list[float]:
-        """``demand_nm``: one torque demand D per axle (signed as s_d), or one for all."""
+        """``demand_nm``: one torque demand D per axle (signed as s_d), or one for all. The three
+        phases :meth:`begin`, :meth:`axle` (+ the demand rule) and :meth:`finish` in a row (the
+        controller node calls them from its per-joint cores)."""
+        self.begin(v_m_s, torques_nm, demand_nm, dt_s)
+        out = []
+        for i, law in enumerate(self.laws):
+            s_ref, cap = self.axle(i, omegas_rad_s[i], v_m_s, torques_nm[i], s_d, dt_s)
+            out.append(self.rules[i].step(law, self.demands_nm[i], omegas_rad_s[i], v_m_s, torques_nm[i], s_ref,
+                                          dt_s, accel_m_s2=accel_m_s2, cap_nm=cap))
+        self.finish(out, [rule.limiting or rule.capped for rule in self.rules])
+        return out
+
+    def begin(self, v_m_s: float, torques_nm, demand_nm, dt_s: float) -> None:
+        """The vehicle-level part of a period, before any axle's law: redistribution (from the
+        previous period's commands), the odometer x_1 += v dt, the coordinator's caps (every
+        axle's measured T_N)."""
         n = len(self.laws)
         demands = list(demand_nm) if isinstance(demand_nm, (list, tuple)) else [demand_nm] * n
         if self.settings.redistribute:
@@ -301,49 +316,72 @@ class VehicleController:
         self.demands_nm = demands
         if math.isfinite(v_m_s) and math.isfinite(dt_s):
             self.x1_m += v_m_s * dt_s
-        caps = self.coordinator.step(self.x1_m, v_m_s, torques_nm, dt_s) if self.coordinator else [math.inf] * n
-        r = self.wheel_radius_m
-        v_min = self.laws[0].limits.v_min_m_s
-        out = []
+        self.caps = self.coordinator.step(self.x1_m, v_m_s, torques_nm, dt_s) if self.coordinator else [math.inf] * n
+
+    def axle(self, i: int, omega_rad_s: float, v_m_s: float, torque_nm: float, s_d: float,
+             dt_s: float) -> tuple[float, float]:
+        """Axle ``i``'s part of the period (after :meth:`begin`): its slip reference (the margin,
+        the supervisor's shaping) and its cap (coordinator, fast cut); returns (s_ref, cap_nm)."""
+        n = len(self.laws)
         scale = self.settings.slip_scale
         if s_d < 0.0 and self.settings.braking_slip_scale is not None:
             scale = self.settings.braking_slip_scale
         if scale is not None and len(scale) != n:
             raise ValueError(f"VehicleSettings.slip_scale: need {n} values, got {len(scale)}")
-        for i, law in enumerate(self.laws):
-            s_d_i = s_d * scale[i] if scale is not None else s_d
-            s_ref = s_d_i
-            if self.supervisors is not None:
-                s = (omegas_rad_s[i] * r - v_m_s) / v_m_s if abs(v_m_s) > v_min else math.nan
-                rate = (s - self._slip_prev[i]) / dt_s if math.isfinite(self._slip_prev[i]) else 0.0
-                self._slip_prev[i] = s
-                sup = self.supervisors[i]
-                before = sup.trips
-                ref, _ = sup.step(s, rate, s_d_i, 0.0, dt_s)
-                tripped = sup.trips > before
-                if self._shape:
-                    s_ref = ref
-                cs = self.settings.coordinator
-                if cs is not None:  # how long the slip held the band up to its latest departure from it
-                    if abs(s - s_ref) < cs.steady_band:
-                        self._steady[i] += dt_s
-                        self._held[i] = self._steady[i]
-                    else:
-                        self._steady[i] = 0.0
-                if tripped:
-                    self.trips[i] += 1
-                    if cs is not None and self._held[i] >= cs.steady_s - 1e-12:
-                        self.reports[i] += 1
-                        self.coordinator.report(i, self.x1_m)
-                    if self.cuts is not None:
-                        self.cuts[i].trip()
+        caps = self.caps
+        s_d_i = s_d * scale[i] if scale is not None else s_d
+        s_ref = s_d_i
+        if self.supervisors is not None:
+            r = self.wheel_radius_m
+            v_min = self.laws[0].limits.v_min_m_s
+            s = (omega_rad_s * r - v_m_s) / v_m_s if abs(v_m_s) > v_min else math.nan
+            rate = (s - self._slip_prev[i]) / dt_s if math.isfinite(self._slip_prev[i]) else 0.0
+            self._slip_prev[i] = s
+            sup = self.supervisors[i]
+            before = sup.trips
+            ref, _ = sup.step(s, rate, s_d_i, 0.0, dt_s)
+            tripped = sup.trips > before
+            if self._shape:
+                s_ref = ref
+            cs = self.settings.coordinator
+            if cs is not None:  # how long the slip held the band up to its latest departure from it
+                if abs(s - s_ref) < cs.steady_band:
+                    self._steady[i] += dt_s
+                    self._held[i] = self._steady[i]
+                else:
+                    self._steady[i] = 0.0
+            if tripped:
+                self.trips[i] += 1
+                if cs is not None and self._held[i] >= cs.steady_s - 1e-12:
+                    self.reports[i] += 1
+                    self.coordinator.report(i, self.x1_m)
                 if self.cuts is not None:
-                    caps[i] = min(caps[i], self.cuts[i].step(s, rate, ref, torques_nm[i], dt_s))
-            self.references[i] = s_ref
-            t_z = self.rules[i].step(law, demands[i], omegas_rad_s[i], v_m_s, torques_nm[i], s_ref, dt_s,
-                                     accel_m_s2=accel_m_s2, cap_nm=caps[i])
-            out.append(t_z)
-        self.caps = caps
-        self._cmd_prev = out
-        self._short = [rule.limiting or rule.capped for rule in self.rules]
-        return out
+                    self.cuts[i].trip()
+            if self.cuts is not None:
+                caps[i] = min(caps[i], self.cuts[i].step(s, rate, ref, torque_nm, dt_s))
+        self.references[i] = s_ref
+        return s_ref, caps[i]
+
+    def finish(self, commands_nm, short) -> None:
+        """After every axle: the commands T_z,i and which axles fell short of their demand (mode
+        flag or cap), for the next period's redistribution."""
+        self._cmd_prev = list(commands_nm)
+        self._short = list(short)
+
+
+# -- presets (docs/four_axle.md; the controller node's ``vehicle.control``) -----------------------------
+VEHICLE_SUPERVISOR = SupervisorSettings(enabled=True)
+VEHICLE_CONTROLS: dict[str, VehicleSettings | None] = {
+    "plain": None,
+    "supervisor": VehicleSettings(supervisor=VEHICLE_SUPERVISOR),
+    "supervisor+cut": VehicleSettings(supervisor=VEHICLE_SUPERVISOR, fast_cut=FastCutSettings()),
+    "supervisor+coordinator": VehicleSettings(supervisor=VEHICLE_SUPERVISOR, coordinator=CoordinatorSettings()),
+    "coordinated": VehicleSettings(supervisor=VEHICLE_SUPERVISOR, fast_cut=FastCutSettings(),
+                                   coordinator=CoordinatorSettings(), redistribute=True),
+    # the leading axle runs on the rising side (s_d,1 = 0.62 s_d in traction, 0.5 s_d in braking, where
+    # it carries the most load): the margin its bound needs at tau = 0.3 s (docs/four_axle.md)
+    "coordinated+lead_margin": VehicleSettings(supervisor=VEHICLE_SUPERVISOR, fast_cut=FastCutSettings(),
+                                               coordinator=CoordinatorSettings(), redistribute=True,
+                                               slip_scale=(0.62, 1.0, 1.0, 1.0),
+                                               braking_slip_scale=(0.5, 1.0, 1.0, 1.0)),
+}

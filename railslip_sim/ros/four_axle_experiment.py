@@ -3,6 +3,7 @@
 
     ros2 run railslip closed_loop_four_axle [--scenario config/four_axle/dry_full.yaml]
         [--controller config/four_axle/controller.yaml] [--layout n_axle|per_axle] [--out runs]
+        [--vehicle plain|coordinated|coordinated+lead_margin|...]
 
 Starts the simulator node (``railslip_sim.ros.simulator_node``, ``plant_type: four_axle``:
 wheel_speed with four joints, velocity = omega_i, effort = T_N,i; the driver's demand of the
@@ -16,6 +17,10 @@ writes ``<out>/<timestamp>_four_axle_<layout>/`` with the traces (``traces.npz``
 :func:`railslip_sim.scenarios.four_axle.plot_four_axle` (the four slips, axle torques vs demand,
 total tractive effort vs the ideal sum mu_max,i N_i) and ``figures.txt``, and prints the figures
 (TE / ideal over the run and through a wet stretch, max |s|, axles lost, demand error).
+
+``--vehicle``: the N-axle node's ``vehicle.control`` (a preset of
+``railslip_control.supervision.vehicle.VEHICLE_CONTROLS``, ``vehicle.axle_offsets_m`` from the
+scenario's plant; ``n_axle`` only: the stage spans the joints of one node); default ``plain``.
 """
 
 from __future__ import annotations
@@ -30,6 +35,7 @@ import numpy as np
 
 from railslip_control.paths import config_dir
 from railslip_control.runtime.parameters import load_params_file
+from railslip_control.supervision.vehicle import VEHICLE_CONTROLS
 from railslip_sim.ros.dds_experiment import default_domain_id, isolated_env, node_command, stop
 from railslip_sim.scenarios.loader import load_scenario
 
@@ -133,13 +139,19 @@ def figures(traces, cfg) -> dict[str, float]:
 
 def run_four_axle_ros(scenario_path: Path, controller_path: Path, run_dir: Path, layout: str = "n_axle",
                       domain_id: int | None = None, timeout_s: float = 1800.0,
-                      controller_overrides: tuple[str, ...] = ()):
+                      controller_overrides: tuple[str, ...] = (), vehicle: str = "plain"):
     """Run the four-axle closed loop over DDS (module docstring); node logs go to run_dir.
     Returns (traces, figures, wall seconds of the lockstep run)."""
     cfg = load_scenario(scenario_path)
     if cfg.entry.axles < 2:
         raise ValueError(f"{scenario_path}: plant_type {cfg.entry.name!r} has one axle (use closed_loop)")
     load_params_file(controller_path)  # fail here, clearly, before starting anything
+    if vehicle != "plain":
+        if layout != "n_axle":
+            raise ValueError(f"--vehicle {vehicle}: the vehicle stage spans the joints of one node (layout n_axle)")
+        offsets = ", ".join(repr(float(d)) for d in cfg.plant.axle_offsets_m)
+        controller_overrides = (*controller_overrides, f"vehicle.control:={vehicle}",
+                                f"vehicle.axle_offsets_m:=[{offsets}]")
     joints = tuple(cfg.values.get("joints") or ()) or tuple(f"axle_{i + 1}" for i in range(cfg.entry.axles))
     env = isolated_env(default_domain_id() if domain_id is None else domain_id)
     import os
@@ -195,22 +207,25 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--layout", choices=LAYOUTS, default="n_axle")
     ap.add_argument("--out", default="runs")
     ap.add_argument("--domain-id", type=int, default=None)
+    ap.add_argument("--vehicle", choices=tuple(VEHICLE_CONTROLS), default="plain",
+                    help="the N-axle node's vehicle.control (docs/four_axle.md)")
     args = ap.parse_args(argv)
     from railslip_sim.scenarios import four_axle as F
 
     name = Path(args.scenario).stem
-    run_dir = Path(args.out) / f"{time.strftime('%Y%m%d_%H%M%S')}_four_axle_{name}_{args.layout}"
+    label = args.layout if args.vehicle == "plain" else f"{args.layout}_{args.vehicle}"
+    run_dir = Path(args.out) / f"{time.strftime('%Y%m%d_%H%M%S')}_four_axle_{name}_{label}"
     try:
         traces, figs, wall = run_four_axle_ros(Path(args.scenario), Path(args.controller), run_dir, args.layout,
-                                               args.domain_id)
+                                               args.domain_id, vehicle=args.vehicle)
     except (RuntimeError, ValueError) as exc:
         print(f"closed_loop_four_axle: {exc}", file=sys.stderr)
         return 1
     np.savez(run_dir / "traces.npz", **traces)
-    F.plot_four_axle(f"{name} over DDS ({args.layout})", traces, run_dir)
+    F.plot_four_axle(f"{name} over DDS ({label})", traces, run_dir)
     line = " ".join(f"{k}={v:.4g}" if isinstance(v, float) else f"{k}={v}" for k, v in figs.items())
     (run_dir / "figures.txt").write_text(line + f" wall_s={wall:.1f}\n")
-    print(f"{name} ({args.layout}, over DDS): {line} wall_s={wall:.1f} -> {run_dir}", flush=True)
+    print(f"{name} ({label}, over DDS): {line} wall_s={wall:.1f} -> {run_dir}", flush=True)
     return 0
 
 

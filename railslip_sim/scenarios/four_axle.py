@@ -23,10 +23,9 @@ from pathlib import Path
 
 import numpy as np
 
-from railslip_control.supervision.readhesion import SupervisorSettings
-from railslip_control.supervision.vehicle import (
-    CoordinatorSettings,
-    FastCutSettings,
+from railslip_control.supervision.vehicle import (  # noqa: F401 (VEHICLE_SUPERVISOR: named here as before)
+    VEHICLE_CONTROLS,
+    VEHICLE_SUPERVISOR,
     VehicleController,
     VehicleSettings,
 )
@@ -99,22 +98,7 @@ SCENARIOS: dict[str, FourAxleScenario] = {
 # The vehicle-level control (railslip_control/supervision/vehicle.py, docs/four_axle.md): the
 # re-adhesion supervisor per axle (issue 14's defaults), its fast cut, the coordinator and the
 # redistribution. "plain": the per-axle laws under the demand rule alone (the previous controller).
-VEHICLE_SUPERVISOR = SupervisorSettings(enabled=True)
-VEHICLE_CONTROLS: dict[str, VehicleSettings | None] = {
-    "plain": None,
-    "supervisor": VehicleSettings(supervisor=VEHICLE_SUPERVISOR),
-    "supervisor+cut": VehicleSettings(supervisor=VEHICLE_SUPERVISOR, fast_cut=FastCutSettings()),
-    "supervisor+coordinator": VehicleSettings(supervisor=VEHICLE_SUPERVISOR, coordinator=CoordinatorSettings()),
-    "coordinated": VehicleSettings(supervisor=VEHICLE_SUPERVISOR, fast_cut=FastCutSettings(),
-                                   coordinator=CoordinatorSettings(), redistribute=True),
-    # the leading axle runs on the rising side (s_d,1 = 0.62 s_d in traction, 0.5 s_d in braking, where
-    # it carries the most load): the margin its bound needs at tau = 0.3 s (docs/four_axle.md)
-    "coordinated+lead_margin": VehicleSettings(supervisor=VEHICLE_SUPERVISOR, fast_cut=FastCutSettings(),
-                                               coordinator=CoordinatorSettings(), redistribute=True,
-                                               slip_scale=(0.62, 1.0, 1.0, 1.0),
-                                               braking_slip_scale=(0.5, 1.0, 1.0, 1.0)),
-}
-
+# the presets live beside the controller (the controller node's vehicle.control); named here as before
 TRACE_AXLE_FIELDS = ("slip", "torque_nm", "torque_command_nm", "demand_nm", "law_nm", "limiting",
                      "adhesion_force_n", "normal_force_n", "available_force_n", "mu_max", "cap_nm",
                      "axle_demand_nm")

@@ -126,3 +126,30 @@ def test_closed_loop_four_axle_main_job_over_dds_equals_offline(tmp_path):
     np.testing.assert_allclose(data["slip"], offline["slip"], rtol=0, atol=1e-12)
     np.testing.assert_allclose(data["torque_command_nm"], offline["torque_command_nm"], rtol=0, atol=1e-9)
     np.testing.assert_allclose(data["demand_nm"], offline["demand_nm"], rtol=0, atol=1e-9)
+
+
+def test_main_job_with_the_vehicle_stage_over_dds_equals_offline_through_the_wet_edge(tmp_path):
+    """``--vehicle coordinated+lead_margin``: the N-axle node runs the vehicle-level control
+    (``vehicle.control``) over its four cores; through the wet edge (1.7 s: axle 1 meets the patch
+    at 1.31 s, axle 2 at 1.49 s) its commands and the slips are the offline runner's with the same
+    preset, by stamp and count, and no axle is lost (with ``plain`` axle 1 is: the offline test)."""
+    import os
+    from dataclasses import replace
+
+    from railslip_control.supervision.vehicle import VEHICLE_CONTROLS
+    from railslip_sim.ros import four_axle_experiment as X
+
+    scenario = tmp_path / "edge.yaml"
+    scenario.write_text("/**:\n  ros__parameters:\n    base_params_file: four_axle/wet_patch.yaml\n"
+                        "    duration_s: 1.7\n")
+    os.environ["ROS_DOMAIN_ID"] = str(next_domain_id())
+    preset = "coordinated+lead_margin"
+    assert X.main(["--scenario", str(scenario), "--vehicle", preset, "--out", str(tmp_path / "runs")]) == 0
+    (run_dir,) = (tmp_path / "runs").iterdir()
+    assert "axles_lost=0" in (run_dir / "figures.txt").read_text()
+    data = np.load(run_dir / "traces.npz")
+    offline, _ = F.run_four_axle(replace(F.SCENARIOS["wet_patch"], duration_s=1.7), vehicle=VEHICLE_CONTROLS[preset])
+    assert data["t_s"].size == offline["t_s"].size == 1700
+    np.testing.assert_allclose(data["slip"], offline["slip"], rtol=0, atol=1e-9)
+    np.testing.assert_allclose(data["torque_command_nm"], offline["torque_command_nm"], rtol=0, atol=1e-9)
+    assert np.max(np.abs(data["slip"])) < F.LOST_SLIP
