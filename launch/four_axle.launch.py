@@ -2,7 +2,8 @@
 """The four-axle locomotive's closed loop: ``ros2 launch railslip four_axle.launch.py``.
 
     ros2 launch railslip four_axle.launch.py layout:=n_axle \
-        scenario_file:=.../four_axle/wet_patch.yaml params_file:=.../four_axle/controller.yaml
+        scenario_file:=.../four_axle/wet_patch.yaml params_file:=.../four_axle/controller.yaml \
+        vehicle_control:=coordinated+lead_margin
 
 The processes of ``ros2 run railslip closed_loop_four_axle`` (railslip_sim/ros/four_axle_experiment.py),
 in lockstep on simulated time (docs/four_axle.md):
@@ -16,6 +17,10 @@ in lockstep on simulated time (docs/four_axle.md):
   ``layout:=per_axle``: four lifecycle controllers ``<namespace>/axle_<k>/railslip_controller``
   with one joint each, reading the vehicle's topics and answering on the vehicle's
   ``torque_command`` (``SHARED_TOPICS`` remapped to ``<namespace>/``).
+
+``vehicle_control`` sets the controller's ``vehicle.control`` (default ``plain``: per-axle laws under
+the demand rule; ``coordinated+lead_margin`` is the vehicle-level control that keeps every axle on
+the wet patch, docs/four_axle.md); it spans the joints of one node, so it needs ``layout:=n_axle``.
 
 Every controller runs ``torque_input: joint_effort``, ``demand.enabled``, ``demand.source: topic``,
 ``use_sim_time``; its own ``autostart`` is false and launch requests ``configure`` and, once
@@ -43,6 +48,9 @@ def _nodes(context):
     layout = LaunchConfiguration("layout").perform(context)
     if layout not in ("n_axle", "per_axle"):
         raise ValueError(f"layout must be n_axle or per_axle, got {layout!r}")
+    vehicle_control = LaunchConfiguration("vehicle_control").perform(context)
+    if vehicle_control != "plain" and layout != "n_axle":
+        raise ValueError(f"vehicle_control:={vehicle_control} spans the joints of one node: it needs layout:=n_axle")
     base = LaunchConfiguration("namespace").perform(context).strip("/")
     vehicle = f"/{base}" if base else ""
     groups = [list(JOINTS)] if layout == "n_axle" else [[joint] for joint in JOINTS]
@@ -53,7 +61,7 @@ def _nodes(context):
             namespace=vehicle if layout == "n_axle" else f"{vehicle}/{joints[0]}",
             parameters=[LaunchConfiguration("params_file").perform(context),
                         {"joints": joints, "torque_input": "joint_effort", "demand.enabled": True,
-                         "demand.source": "topic", "start_enabled": True, "use_sim_time": True,
+                         "demand.source": "topic", "vehicle.control": vehicle_control, "start_enabled": True, "use_sim_time": True,
                          "autostart": False}],  # launch drives the lifecycle
             remappings=[] if layout == "n_axle" else [(t, f"{vehicle}/{t}") for t in SHARED_TOPICS],
             output="screen")
@@ -80,6 +88,9 @@ def generate_launch_description() -> LaunchDescription:
         DeclareLaunchArgument("layout", default_value="n_axle",
                               description="n_axle: one controller for the four joints; per_axle: one per axle"),
         DeclareLaunchArgument("namespace", default_value="", description="namespace of the vehicle"),
+        DeclareLaunchArgument("vehicle_control", default_value="plain",
+                              description="vehicle.control of the controller: plain, coordinated, "
+                                          "coordinated+lead_margin, ... (n_axle only)"),
         DeclareLaunchArgument(
             "params_file",
             default_value=PathJoinSubstitution([FindPackageShare("railslip"), "config", "four_axle", "controller.yaml"]),
