@@ -229,6 +229,19 @@ class AxleEstimator:
         self.p23 = b23
         self.p33 = p33 + st.adhesion_force_drift_n ** 2 * h
 
+    def _gated(self, channel: int, innovation: float, s: float) -> bool:
+        """The innovation gate: True (reading rejected, counted) when the innovation is beyond
+        gate_sigma standard deviations of its variance ``s``, unless ``channel`` has been rejected
+        GATE_RELEASE times in a row (then the filter takes it again: a real step, not an outlier)."""
+        gate = self.settings.gate_sigma
+        if gate > 0.0 and innovation * innovation > gate * gate * s:
+            if self._rejects[channel] < GATE_RELEASE:
+                self._rejects[channel] += 1
+                self.rejected += 1
+                return True
+        self._rejects[channel] = 0
+        return False
+
     def _update(self, channel: int, innovation: float, h1: float, h2: float, h3: float, r_var: float) -> None:
         """Scalar measurement update with row H = [h1, h2, h3] and noise variance r_var."""
         p11, p12, p13, p22, p23, p33 = self.p11, self.p12, self.p13, self.p22, self.p23, self.p33
@@ -236,13 +249,8 @@ class AxleEstimator:
         ph2 = p12 * h1 + p22 * h2 + p23 * h3
         ph3 = p13 * h1 + p23 * h2 + p33 * h3
         s = h1 * ph1 + h2 * ph2 + h3 * ph3 + r_var
-        gate = self.settings.gate_sigma
-        if gate > 0.0 and innovation * innovation > gate * gate * s:
-            if self._rejects[channel] < GATE_RELEASE:
-                self._rejects[channel] += 1
-                self.rejected += 1
-                return
-        self._rejects[channel] = 0
+        if self._gated(channel, innovation, s):
+            return
         k1, k2, k3 = ph1 / s, ph2 / s, ph3 / s
         self.w += k1 * innovation
         self.v += k2 * innovation
@@ -375,13 +383,8 @@ class OscillatorAxleEstimator(AxleEstimator):
             ph = [p[i][0] * row[0] + p[i][1] * row[1] + p[i][2] * row[2] + p[i][3] * row[3] + p[i][4] * row[4]
                   for i in range(5)]
             s = row[0] * ph[0] + row[1] * ph[1] + row[2] * ph[2] + row[3] * ph[3] + row[4] * ph[4] + r_var
-        gate = self.settings.gate_sigma
-        if gate > 0.0 and innovation * innovation > gate * gate * s:
-            if self._rejects[channel] < GATE_RELEASE:
-                self._rejects[channel] += 1
-                self.rejected += 1
-                return
-        self._rejects[channel] = 0
+        if self._gated(channel, innovation, s):
+            return
         k = [x / s for x in ph]
         self.x = [x + ki * innovation for x, ki in zip(self.x, k)]
         self.cov = [[pi - ki * phc for pi, phc in zip(p_row, ph)] for p_row, ki in zip(p, k)]
