@@ -86,6 +86,7 @@ from railslip_sim.plants.protocol import (
     INTEGRATORS,
     AxlesMeasurement,
     AxlesTruth,
+    EffortTotals,
     IntegratedPlant,
     PlantEntry,
     substeps,
@@ -250,7 +251,7 @@ class FourAxleMeasurement:
 
 
 @dataclass(frozen=True)
-class FourAxleTruth:
+class FourAxleTruth(EffortTotals):
     """The plant's ground truth at one instant (per-axle tuples, axle 1 first)."""
 
     t_s: float
@@ -265,15 +266,6 @@ class FourAxleTruth:
     normal_force_n: tuple[float, ...]
     available_force_n: tuple[float, ...]  # μ_max,i N_i
 
-    @property
-    def tractive_effort_n(self) -> float:
-        """Σ F_a,i [N]."""
-        return sum(self.adhesion_force_n)
-
-    @property
-    def ideal_tractive_effort_n(self) -> float:
-        """Σ μ_max,i N_i [N]: the most the rail could give now."""
-        return sum(self.available_force_n)
 
 
 class FourAxleLocomotive(IntegratedPlant):

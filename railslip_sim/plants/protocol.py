@@ -85,8 +85,25 @@ class AxlesMeasurement:
     motor_current_a: tuple[float, float] | None = None  # one drive's (i_q, i_d) [A] (N = 1), as Measurement's
 
 
+class EffortTotals:
+    """The vehicle's totals of a truth with per-axle ``adhesion_force_n`` and ``available_force_n``."""
+
+    adhesion_force_n: tuple[float, ...]
+    available_force_n: tuple[float, ...]
+
+    @property
+    def tractive_effort_n(self) -> float:
+        """Σ F_a,i [N]."""
+        return sum(self.adhesion_force_n)
+
+    @property
+    def ideal_tractive_effort_n(self) -> float:
+        """Σ μ_max,i N_i [N]: the most the rail could give now."""
+        return sum(self.available_force_n)
+
+
 @dataclass(frozen=True)
-class AxlesTruth:
+class AxlesTruth(EffortTotals):
     """The ground truth of a plant with N driven axles; the field names are ground_truth's
     (railslip_msgs_py.contract.names.GROUND_TRUTH_FIELDS): per-axle tuples, and the vehicle's
     velocity and distance once."""
@@ -102,15 +119,6 @@ class AxlesTruth:
     torque_nm: tuple[float, ...]
     distance_m: float
 
-    @property
-    def tractive_effort_n(self) -> float:
-        """Σ F_a,i [N]."""
-        return sum(self.adhesion_force_n)
-
-    @property
-    def ideal_tractive_effort_n(self) -> float:
-        """Σ μ_max,i N_i [N]."""
-        return sum(self.available_force_n)
 
 
 def rk4(rhs: Rhs, t_s: float, x: list[float], u: float, p: Any, h: float, n: int) -> list[float]:
