@@ -67,7 +67,7 @@ from railslip_msgs_py.ros.hot_path import (
     quiet_publisher,
 )
 from railslip_msgs_py.ros.parameters import declare_table
-from railslip_msgs_py.ros.qos import command_qos, control_qos
+from railslip_msgs_py.ros.qos import command_qos, control_qos, output_qos
 
 TICK_S = 0.01  # the watchdog's tick on the steady clock [s]
 ACK_TIMEOUT_S = 0.5  # how long the last 0 N m waits for the subscribers' acknowledgement [s]
@@ -100,7 +100,7 @@ class ControllerNode(LifecycleNode):
             self.get_logger().info("scheduling: " + ", ".join(applied))
         quiet = quiet_publisher
         self.torque_pub = self.create_publisher(JointState, C.TORQUE_COMMAND, command_qos(), event_callbacks=quiet())
-        self.state_pub = self.create_publisher(JointState, C.CONTROLLER_STATE, control_qos(), event_callbacks=quiet())
+        self.state_pub = self.create_publisher(JointState, C.CONTROLLER_STATE, output_qos(), event_callbacks=quiet())
         self.diag_pub = self.create_publisher(DiagnosticArray, C.DIAGNOSTICS, 10, event_callbacks=quiet())
         # the hot path reuses its two outgoing messages (no per-step message or list of names built)
         self._torque_msg = C.torque_command_msg(0, 0.0, self.axle)

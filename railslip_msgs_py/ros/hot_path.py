@@ -12,6 +12,8 @@ tests/bench/bench_dds_lockstep.py (docs/benchmarks.md).
 
 from __future__ import annotations
 
+import ctypes
+import gc
 import time
 from contextlib import ExitStack
 
@@ -23,6 +25,9 @@ from rclpy.executors import ExternalShutdownException, ShutdownException, Timeou
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.qos import qos_policy_name_from_kind
 from rclpy.subscription import Subscription
+
+TIMER_SLACK_NS = 1_000  # the hot loop thread's timer slack [ns]
+PR_SET_TIMERSLACK = 29  # linux/prctl.h
 
 # Node(parameter_overrides=...): no ~/get_type_description service on a hot node (a full ROS install's
 # `ros2 interface` tools still find the types from the other nodes and the installed packages)
@@ -43,6 +48,19 @@ def input_subscription(logger, topic: str) -> SubscriptionEventCallbacks:
                        throttle_duration_sec=1.0)
 
     return SubscriptionEventCallbacks(incompatible_qos=on_incompatible_qos, use_default_callbacks=False)
+
+
+def set_timer_slack_ns(slack_ns: int) -> bool:
+    """Ask Linux for a timer slack of ``slack_ns`` for the calling thread (``prctl(PR_SET_TIMERSLACK)``,
+    no privilege needed). A thread's timed waits may end up to its slack late, 50 us by default for
+    a normal thread; a 1 kHz loop whose tick is the deadline of a wait (the simulator's real-time
+    mode) and a zero-timeout poll pay it (measured here: an rcl wait that finds nothing took 89 us
+    at the default slack, 30 us at 1 us; a 1 ms wait ended 164 us late, at 1 us slack 82 us).
+    Returns False where prctl is not there (not Linux)."""
+    try:
+        return ctypes.CDLL(None, use_errno=True).prctl(PR_SET_TIMERSLACK, int(slack_ns), 0, 0, 0) == 0
+    except (OSError, AttributeError):
+        return False
 
 
 class HotCallbackGroup(ReentrantCallbackGroup):
@@ -97,6 +115,14 @@ class HotLoop:
         self._clock_subs: list = []
         self._next_ns = time.monotonic_ns() + self.period_ns
         self.serve_clock()
+        # the waits' timeouts are the loop's deadlines (the next tick, the period's work): 1 us of
+        # timer slack instead of the default 50 us for this thread (set_timer_slack_ns)
+        self.timer_slack = set_timer_slack_ns(TIMER_SLACK_NS)
+        # what the node built at start (modules, the law, numba's compiled code) leaves the garbage
+        # collector's generations: a full collection then walks only what the loop allocates,
+        # instead of pausing the 1 kHz loop for milliseconds over every object of the process
+        gc.collect()
+        gc.freeze()
 
     def serve_clock(self) -> None:
         """Find the node's /clock subscription (use_sim_time; it comes and goes with the parameter)."""

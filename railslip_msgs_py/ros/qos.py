@@ -13,6 +13,11 @@ CONTROL_DEPTH = 10
 # to the sample in flight before the stalled reader took it, and lockstep deadlocked or diverged.
 # 1000 = 10 s of ramps. Depth is not part of QoS matching: a gateway may subscribe with any depth.
 COMMAND_DEPTH = 1000
+# ground_truth and controller_state (what an evaluator or recorder judges a run by) keep the same
+# deep writer history: an evaluator that is stalled for up to a second (the DDS tests' own process,
+# when the nodes run under SCHED_FIFO) then still gets every sample instead of losing the ones
+# its KEEP_LAST 10 writer overwrote meanwhile
+OUTPUT_DEPTH = 1000
 
 
 def control_qos(reliability: str = "reliable", depth: int = CONTROL_DEPTH) -> QoSProfile:
@@ -29,3 +34,8 @@ def control_qos(reliability: str = "reliable", depth: int = CONTROL_DEPTH) -> Qo
 def command_qos() -> QoSProfile:
     """torque_command: the control QoS with a history of COMMAND_DEPTH (see there)."""
     return control_qos(depth=COMMAND_DEPTH)
+
+
+def output_qos() -> QoSProfile:
+    """ground_truth, controller_state: the control QoS with a history of OUTPUT_DEPTH (see there)."""
+    return control_qos(depth=OUTPUT_DEPTH)

@@ -78,7 +78,10 @@ class Monitor:
         qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=5000, reliability=ReliabilityPolicy.RELIABLE)
         a = self.assembler
 
+        self.received = 0  # messages handled (drain() waits until they stop coming)
+
         def on_truth(msg):
+            self.received += 1
             stamp = C.stamp_ns(msg)
             a.add_ground_truth(stamp, C.named_vector_from_msg(msg))
             self.latest_ns = max(self.latest_ns, stamp)
@@ -119,6 +122,16 @@ class Monitor:
         end = time.monotonic() + seconds
         while time.monotonic() < end:
             self.rclpy.spin_once(self.node, timeout_sec=0.01)
+
+    def drain(self, quiet_s: float = 0.3, timeout_s: float = 10.0) -> None:
+        """After the simulator exited: take what is still queued here (this process may be far
+        behind on a loaded machine) until no ground truth came for ``quiet_s``, at most ``timeout_s``."""
+        end = time.monotonic() + timeout_s
+        last, quiet_until = self.received, time.monotonic() + quiet_s
+        while time.monotonic() < min(end, quiet_until):
+            self.rclpy.spin_once(self.node, timeout_sec=0.01)
+            if self.received != last:
+                last, quiet_until = self.received, time.monotonic() + quiet_s
 
     def close(self) -> None:
         self.node.destroy_node()
@@ -193,7 +206,7 @@ def run_ros(scenario_path: Path, controller_path: Path, run_dir: Path, mode: str
             if simulator.returncode != 0:
                 raise RuntimeError(f"the simulator failed (code {simulator.returncode}); "
                                    f"see {run_dir / 'simulator.log'}")
-            monitor.spin_for(0.3)  # the last messages in flight
+            monitor.drain()  # the last messages in flight, and what this process has not taken yet
             if progress is not None:
                 progress(1.0)
     finally:

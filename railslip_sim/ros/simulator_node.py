@@ -51,7 +51,7 @@ from railslip_control.paths import config_dir
 from railslip_msgs_py.contract.parameters import BASE_PARAMS_FILE, validate
 from railslip_msgs_py.ros.parameters import declare_base, declare_table, descriptor
 from railslip_msgs_py.ros.node_main import run_node
-from railslip_msgs_py.ros.qos import command_qos, control_qos
+from railslip_msgs_py.ros.qos import command_qos, control_qos, output_qos
 from railslip_sim.plants.registry import plant_entry
 from railslip_sim.scenarios.loader import build_scenario, scenario_parameters, simulator_parameters
 
@@ -132,7 +132,7 @@ class SimulatorNode(Node):
         self.accel_pub = self._publisher(AccelStamped, C.VEHICLE_ACCELERATION, qos)
         self.current_pub = self._publisher(Vector3Stamped, C.MOTOR_CURRENT, qos)
         self.slip_pub = self._publisher(Vector3Stamped, C.DESIRED_SLIP, qos)
-        self.truth_pub = self._publisher(JointState, C.GROUND_TRUTH, qos)
+        self.truth_pub = self._publisher(JointState, C.GROUND_TRUTH, output_qos())
         self.demand_pub = self._publisher(JointState, C.TRACTION_DEMAND, qos) if self._demand else None
         self.separate = values["inputs"] in ("separate", "both")
         self.drive_pub = (self._publisher(JointState, C.DRIVE_STATE, qos)

@@ -3,7 +3,9 @@
 and against this test acting as the vehicle-bus gateway."""
 
 import math
+import os
 import re
+import resource
 import signal
 import time
 
@@ -61,6 +63,10 @@ def test_lockstep_over_dds_reproduces_the_offline_loop(tmp_path):
     assert (tmp_path / "run" / "controller.log").read_text().count("law theorem3") == 1
 
 
+def fifo_permitted() -> bool:
+    return os.geteuid() == 0 or resource.getrlimit(resource.RLIMIT_RTPRIO)[0] >= 20
+
+
 def test_realtime_mode_with_sim_time_tracks(tmp_path):
     """Wall-clock mode: the simulator's timer paces the plant, the controller runs on /clock.
     At real_time_factor 0.2 (200 control steps per wall second, no recorder): what a Python
@@ -75,10 +81,15 @@ def test_realtime_mode_with_sim_time_tracks(tmp_path):
     # (reported; the estimator under late samples is issue 13's)
     # and realtime.catch_up false: a stall of the simulator process itself (up to 0.56 s seen) slows
     # its sim time instead of running the plant open loop through it (the benchmark measures that)
+    # Where this user may (root here, or an rtprio limit), both nodes under SCHED_FIFO, the
+    # product's option for real time: on this shared machine the load of others starved the
+    # controller for > 5 ms (p99 latency 5.8 ms, the slip lost at load 8 once in seven runs after
+    # the hot loop; 2 in 3 before it) - what the option is for (docs/benchmarks.md)
+    fifo = ("realtime.sched_fifo_priority:=20",) if fifo_permitted() else ()
     traces, metrics = run_ros(scenario, CONFIG / "ep07_theorem6.yaml", tmp_path / "run", mode="realtime",
                               record=False, domain_id=next_domain_id(),
-                              controller_overrides=GATEWAY + ("estimator.type:=none",),
-                              simulator_overrides=("realtime.catch_up:=false",), inputs="drive_state")
+                              controller_overrides=GATEWAY + ("estimator.type:=none",) + fifo,
+                              simulator_overrides=("realtime.catch_up:=false",) + fifo, inputs="drive_state")
     # the plant does not wait: a tick late by whole periods advances it without publishing those
     # samples (counted in the simulator's log), so judge by the stamps: on the 1 ms grid, to the end
     stamps_ms = np.round(traces["t_s"] * 1e3)

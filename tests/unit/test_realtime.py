@@ -97,3 +97,26 @@ def test_scheduling_applies_to_every_thread_the_process_has():
     for _, rest in threads:
         assert rest.startswith("[0]"), lines
         assert rest.endswith(str(os.SCHED_FIFO) if fifo else str(os.SCHED_OTHER)), lines
+
+
+def test_the_hot_loop_asks_for_1_us_timer_slack():
+    """The hot loop's waits end at their deadlines (the simulator's tick): Linux's default 50 us
+    slack for a normal thread is cut to 1 us (prctl, no privilege), read back by PR_GET_TIMERSLACK.
+    In a thread of its own: the test process keeps its slack."""
+    import ctypes
+    import threading
+
+    from railslip_msgs_py.ros.hot_path import TIMER_SLACK_NS, set_timer_slack_ns
+
+    libc = ctypes.CDLL(None, use_errno=True)
+    seen = {}
+
+    def probe():
+        seen["before"] = libc.prctl(30, 0, 0, 0, 0)  # PR_GET_TIMERSLACK
+        seen["set"] = set_timer_slack_ns(TIMER_SLACK_NS)
+        seen["after"] = libc.prctl(30, 0, 0, 0, 0)
+
+    thread = threading.Thread(target=probe)
+    thread.start()
+    thread.join()
+    assert seen == {"before": seen["before"], "set": True, "after": 1_000} and seen["before"] != 1_000
