@@ -187,7 +187,11 @@ def run_ros(scenario_path: Path, controller_path: Path, run_dir: Path, mode: str
             monitor.wait_for_controller(controller, timeout_s=60.0, listeners=listeners)
             simulator = subprocess.Popen(node_command(
                 "railslip_sim.ros.simulator_node", scenario_path, f"mode:={mode}",
-                f"wait_for_subscribers:={listeners}", f"wait_for_ground_truth_subscribers:={listeners}",
+                # this monitor subscribes drive_state too (the s_d it carries): counted, or the
+                # simulator could start on the monitor's match alone and publish sample 0 before the
+                # controller matched (volatile: never delivered, lockstep waits for ever; seen once)
+                f"wait_for_subscribers:={listeners + (inputs == 'drive_state')}",
+                f"wait_for_ground_truth_subscribers:={listeners}",
                 f"wait_for_clock_subscribers:={listeners}", f"inputs:={inputs}", *simulator_overrides),
                 env=env, stdout=sim_log, stderr=subprocess.STDOUT)
             procs.append(simulator)

@@ -40,12 +40,13 @@ def hot_loop_taken(run_dir, node: str) -> int:
     return int(match.group(1)) if match else -1
 
 
-@pytest.mark.parametrize("hot_loop", [True])
+@pytest.mark.parametrize("hot_loop", [True, False])
 def test_lockstep_with_the_drive_state_topic_equals_offline(tmp_path, hot_loop):
     """On the hot loop (the default: both nodes wait on their 1 kHz subscription alone, the
-    controller serves its services and watchdog between samples): every sample answered, the
-    same traces as the offline loop. (``hot_loop: false``, rclpy's executor, passed here 4 times
-    and once never answered sample 0 in 900 s, cause not found yet: not in the suite until it is.)"""
+    controller serves its services and watchdog between samples) and on rclpy's executor
+    (``hot_loop: false``): every sample answered, the same traces as the offline loop. (Once the
+    run waited for ever on sample 0: the simulator had started on the monitor's drive_state match
+    alone; run_ros now counts the monitor, dds_experiment.py.)"""
     traces, _ = run_ros(scenario(tmp_path), CONFIG / "ep07_theorem3.yaml", tmp_path / "run", record=False,
                         inputs="drive_state", domain_id=next_domain_id(),
                         controller_overrides=(f"hot_loop:={str(hot_loop).lower()}",))
