@@ -93,6 +93,19 @@ class EstimatorSettings:
     oscillation_drift_n : float
         "kalman_oscillator" only: intensity [N/sqrt(s)] of the random walk of the oscillation's two
         states (adhesion_force_drift_n is then that of its mean F_0).
+    innovation_window_s : float
+        "kalman_oscillator" only: time constant [s] of the running mean rho of the wheel-speed
+        reading's normalised innovation nu^2/S; 0: off (the force drift is fixed, as before).
+        On, the drift of F_0 is ``adhesion_force_drift_n * min(drift_boost_max, max(1, rho))``:
+        consistent innovations (rho ~ 1) leave it, a force change the model does not predict
+        (innovations k times too large) raises it k-fold for as long as it lasts.
+    drift_boost_max : float
+        "kalman_oscillator" only: the largest factor of that boost (>= 1).
+    wheel_speed_noise_relative : float
+        "kalman_oscillator" only: std of the wheel-speed reading relative to |omega| [-]; the
+        reading's variance is then r_omega^2 + (this |omega|)^2 (a noise of 0.2 % of the reading).
+    velocity_noise_relative : float
+        "kalman_oscillator" only: the same for the velocity reading, r_v^2 + (this |v|)^2.
     """
 
     type: str = PASS_THROUGH
@@ -106,6 +119,10 @@ class EstimatorSettings:
     gate_sigma: float = 6.0
     oscillation_hz: float = 2.0
     oscillation_drift_n: float = 300.0
+    innovation_window_s: float = 0.0
+    drift_boost_max: float = 30.0
+    wheel_speed_noise_relative: float = 0.0
+    velocity_noise_relative: float = 0.0
 
     def __post_init__(self) -> None:
         if self.type not in ESTIMATOR_TYPES:
@@ -113,7 +130,11 @@ class EstimatorSettings:
         check_positive(self, ("wheel_speed_noise_rad_s", "velocity_noise_m_s", "torque_noise_nm",
                               "adhesion_force_drift_n", "velocity_drift_m_s", "oscillation_hz",
                               "oscillation_drift_n"))
-        check_positive(self, ("accel_noise_m_s2", "velocity_delay_s", "gate_sigma"), allow_zero=True)
+        check_positive(self, ("accel_noise_m_s2", "velocity_delay_s", "gate_sigma", "innovation_window_s",
+                              "wheel_speed_noise_relative", "velocity_noise_relative"),
+                       allow_zero=True)
+        if not self.drift_boost_max >= 1.0:
+            raise ValueError(f"EstimatorSettings.drift_boost_max must be >= 1, got {self.drift_boost_max}")
 
 
 class AxleEstimator:
@@ -321,11 +342,14 @@ class OscillatorAxleEstimator(AxleEstimator):
         f = (torque_nm - m.friction_torque0(omega)) / m.wheel_radius_m
         self.x = [omega, v, f, 0.0, 0.0]
         osc = (0.1 * self.force_prior_n) ** 2
-        diag = (st.wheel_speed_noise_rad_s ** 2, st.velocity_noise_m_s ** 2, self.force_prior_n ** 2, osc, osc)
+        diag = (st.wheel_speed_noise_rad_s ** 2 + (st.wheel_speed_noise_relative * omega) ** 2,
+                st.velocity_noise_m_s ** 2 + (st.velocity_noise_relative * v) ** 2, self.force_prior_n ** 2, osc, osc)
         self.cov = [[diag[i] if i == k else 0.0 for k in range(5)] for i in range(5)]
         w_n = 2.0 * math.pi * st.oscillation_hz
         self._rotation_dt = -1.0
         self._w_n = w_n
+        self.innovation_ratio = 1.0  # rho: running mean of nu^2/S of the wheel-speed reading
+        self.drift_boost = 1.0
         self.w, self.v, self.f = omega, v, f
         self._rejects = [0, 0, 0]
         self.running = True
@@ -343,6 +367,7 @@ class OscillatorAxleEstimator(AxleEstimator):
         r, j, mass = m.wheel_radius_m, m.wheel_inertia_kg_m2, m.mass_kg
         t_in = 0.5 * (torque_nm + self._torque_prev) if math.isfinite(self._torque_prev) else torque_nm
         w, v, f0, fc, fs = self.x
+        self._dt_s = h
         force = f0 + fc
         if h != self._rotation_dt:
             self._rotation_dt = h
@@ -362,7 +387,8 @@ class OscillatorAxleEstimator(AxleEstimator):
              [c * x - sn * y for x, y in zip(p3, p4)],
              [sn * x + c * y for x, y in zip(p3, p4)])
         q_w = h * st.torque_noise_nm / j
-        q = (q_w * q_w, st.velocity_drift_m_s ** 2 * h, st.adhesion_force_drift_n ** 2 * h,
+        drift = st.adhesion_force_drift_n * self.drift_boost
+        q = (q_w * q_w, st.velocity_drift_m_s ** 2 * h, drift * drift * h,
              st.oscillation_drift_n ** 2 * h, st.oscillation_drift_n ** 2 * h)
         cov = []
         for i, row in enumerate(a):  # (Phi P) Phi^T, column by column of Phi^T
@@ -393,16 +419,24 @@ class OscillatorAxleEstimator(AxleEstimator):
         m, st = self.model, self.settings
         mass = m.mass_kg
         x = self.x
-        self._update_row(0, omega - x[0], 0, st.wheel_speed_noise_rad_s ** 2)
+        r_w = st.wheel_speed_noise_rad_s ** 2 + (st.wheel_speed_noise_relative * x[0]) ** 2
+        r_v = st.velocity_noise_m_s ** 2 + (st.velocity_noise_relative * x[1]) ** 2
+        innovation = omega - x[0]
+        if st.innovation_window_s > 0.0:  # the drift boost (EstimatorSettings.innovation_window_s)
+            ratio = innovation * innovation / (self.cov[0][0] + r_w)
+            rho = self.innovation_ratio + min(1.0, self._dt_s / st.innovation_window_s) * (ratio - self.innovation_ratio)
+            self.innovation_ratio = rho
+            self.drift_boost = min(st.drift_boost_max, max(1.0, rho))
+        self._update_row(0, innovation, 0, r_w)
         x = self.x
         d = -(m.resistance_linear_n_s_m + 2.0 * m.resistance_quadratic_n_s2_m2 * abs(x[1])) / mass
         delay = st.velocity_delay_s
         if delay > 0.0:  # v_meas = v(t - delay) ~ v - delay dv/dt
             predicted = x[1] - delay * (x[2] + x[3] - m.resistance_force0(x[1])) / mass
             self._update_row(1, v_meas - predicted, (0.0, 1.0 - delay * d, -delay / mass, -delay / mass, 0.0),
-                             st.velocity_noise_m_s ** 2)
+                             r_v)
         else:
-            self._update_row(1, v_meas - x[1], 1, st.velocity_noise_m_s ** 2)
+            self._update_row(1, v_meas - x[1], 1, r_v)
         if st.accel_noise_m_s2 > 0.0 and math.isfinite(accel):
             x = self.x
             predicted = (x[2] + x[3] - m.resistance_force0(x[1])) / mass

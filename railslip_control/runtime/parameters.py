@@ -229,6 +229,16 @@ CONTROLLER_PARAMETERS: tuple[ParamSpec, ...] = (
        lo=0.0, lo_open=True, hi=500.0),
     _p("estimator.oscillation_drift_n", _E.oscillation_drift_n, "N/sqrt(s)",
        "kalman_oscillator: random-walk intensity of the oscillation's two states", lo=0.0, lo_open=True, hi=1e9),
+    _p("estimator.innovation_window_s", _E.innovation_window_s, "s",
+       "kalman_oscillator: time constant of the running mean of the wheel-speed innovation's nu^2/S that "
+       "raises the force drift while the model misses a force change (0: off, fixed drift)", lo=0.0, hi=10.0),
+    _p("estimator.drift_boost_max", _E.drift_boost_max, "-",
+       "kalman_oscillator: the largest factor by which that raises the force drift", lo=1.0, hi=1e4),
+    _p("estimator.wheel_speed_noise_relative", _E.wheel_speed_noise_relative, "-",
+       "kalman_oscillator: std of the wheel-speed reading relative to its magnitude, added to the absolute one "
+       "(variances add)", lo=0.0, hi=1.0),
+    _p("estimator.velocity_noise_relative", _E.velocity_noise_relative, "-",
+       "kalman_oscillator: std of the velocity reading relative to its magnitude, added to the absolute one", lo=0.0, hi=1.0),
     _p("estimator.gate_sigma", _E.gate_sigma, "-",
        "reject readings whose innovation exceeds this many std (outliers; 0: no gate)", lo=0.0, hi=1e3),
     # -- baselines (law pi_slip, readhesion, sliding_mode)
@@ -420,7 +430,8 @@ def estimator_settings(values: dict[str, Any]) -> EstimatorSettings:
         name: float(values[f"estimator.{name}"]) for name in (
             "wheel_speed_noise_rad_s", "velocity_noise_m_s", "accel_noise_m_s2", "torque_noise_nm",
             "adhesion_force_drift_n", "velocity_drift_m_s", "velocity_delay_s", "gate_sigma", "oscillation_hz",
-            "oscillation_drift_n")})
+            "oscillation_drift_n", "innovation_window_s", "drift_boost_max", "wheel_speed_noise_relative",
+            "velocity_noise_relative")})
 
 
 def supervisor_settings(values: dict[str, Any]) -> SupervisorSettings:

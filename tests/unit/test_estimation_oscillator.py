@@ -92,3 +92,44 @@ def test_finite_readings_never_give_a_non_finite_estimate(samples, fuse_accel):
         out = est.step(omega, v, accel, torque, dt)
         assert all(math.isfinite(x) for x in out)
         assert math.isfinite(est.slip) and math.isfinite(est.slip_rate_1_s)
+
+
+def _axle_run(est, steps, force_at, torque=40_000.0, dt=1e-3):
+    """Noise-free readings of the nominal model's axle under F(t) = force_at(t); the filter's F error
+    per step."""
+    m, omega, v, errors = MODEL, 17.6, 10.0, []
+    for k in range(steps):
+        t = k * dt
+        est.step(omega, v, math.nan, torque, dt)
+        errors.append(est.adhesion_force_n - force_at(t))
+        for _ in range(10):  # the true axle, Euler at dt/10
+            omega += dt / 10 * (torque - m.wheel_radius_m * force_at(t) - m.friction_torque0(omega)) / m.wheel_inertia_kg_m2
+            v += dt / 10 * (force_at(t) - m.resistance_force0(v)) / m.mass_kg
+    return errors
+
+
+def test_the_drift_boost_follows_a_force_drop_the_small_fixed_drift_lags():
+    """F falls by 20 % (12 kN) at t = 1 s (a rail change), noise-free readings: with F_0 drift
+    200 N/sqrt(s) fixed the filter's F is 7.6 kN off 50 ms later and 2.3 kN 200 ms later (measured);
+    with the innovation-driven boost (window 20 ms, up to 30x) 0.3 kN and < 0.1 kN."""
+    def force(t):
+        return 60_000.0 * (1.0 if t < 1.0 else 0.8) * (1.0 + 0.1 * math.sin(2 * math.pi * 2.0 * t))
+    fixed = oscillator(adhesion_force_drift_n=200.0)
+    boosted = oscillator(adhesion_force_drift_n=200.0, innovation_window_s=0.02, drift_boost_max=30.0)
+    e_fixed = _axle_run(fixed, 1200, force)
+    e_boost = _axle_run(boosted, 1200, force)
+    assert abs(e_fixed[1050]) > 5_000.0 and abs(e_fixed[1199]) > 1_500.0, (e_fixed[1050], e_fixed[1199])
+    assert abs(e_boost[1050]) < 1_000.0 and abs(e_boost[1199]) < 300.0, (e_boost[1050], e_boost[1199])
+    # off (window 0, the default) is the filter as it was: same numbers as the settings without the new fields
+    plain = oscillator(adhesion_force_drift_n=200.0, drift_boost_max=5.0)
+    assert _axle_run(plain, 300, force) == e_fixed[:300]
+
+
+def test_relative_reading_noise_adds_to_the_absolute_variance():
+    est = oscillator(wheel_speed_noise_rad_s=0.005, wheel_speed_noise_relative=0.002,
+                     velocity_noise_m_s=0.002, velocity_noise_relative=0.002)
+    est.step(20.0, 11.0, math.nan, 40_000.0, 1e-3)  # the start: P0 from the readings' variances
+    assert est.cov[0][0] == 0.005 ** 2 + (0.002 * 20.0) ** 2
+    assert est.cov[1][1] == 0.002 ** 2 + (0.002 * 11.0) ** 2
+    with __import__("pytest").raises(ValueError):
+        EstimatorSettings(type="kalman_oscillator", drift_boost_max=0.5)
