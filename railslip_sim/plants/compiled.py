@@ -93,57 +93,73 @@ def _mu59(mu_max, s_max, k, s):
 (E_R, E_J, E_M, E_N0, E_OSC, E_FN, E_LAG, E_GAIN, E_MU, E_SMAX, E_KAPPA, E_CK, E_SREG, E_FDX, E_RDX) = range(15)
 
 
-@_jit(f"{_F}({_A}, {_F})")
-def _normal(pv, t):
+# the EP07 parameters as one tuple of floats (in pv's order): read once per call, then held in registers (a
+# parameter read from the array in every evaluation of the derivatives cost the RK4 ~40 % more)
+_EP = "UniTuple(float64, 15)"
+
+
+@_jit(f"{_EP}({_A})")
+def ep07_params(pv):
+    """pv (ep07_pack's order) as a tuple."""
+    return (pv[0], pv[1], pv[2], pv[3], pv[4], pv[5], pv[6], pv[7], pv[8], pv[9], pv[10], pv[11], pv[12], pv[13],
+            pv[14])
+
+
+@_jit(f"{_F}({_EP}, {_F})")
+def _normal(p, t):
     """EP07BogieParams.normal_force: N(t)."""
-    return pv[E_N0] * (1.0 + pv[E_OSC] * math.sin(2.0 * math.pi * pv[E_FN] * t))
+    return p[E_N0] * (1.0 + p[E_OSC] * math.sin(2.0 * math.pi * p[E_FN] * t))
 
 
-@_jit(f"void({_A}, {_F}, {_A}, {_A}, {_A}, {_F}, {_A})")
-def _ep07_rhs_n(x, t_z, pv, friction, resistance, normal, out):
-    """ep07_rhs with N(t) given (RK4 needs it at t, t + h/2 twice, t + h: computed once each)."""
-    omega, v, t_n = x[0], x[1], x[2]
-    sreg = pv[E_SREG]
+@_jit(f"UniTuple({_F}, 4)({_F}, {_F}, {_F}, {_F}, {_F}, {_EP}, {_A}, {_A})")
+def _ep07_rhs_s(omega, v, t_n, t_z, normal, p, friction, resistance):
+    """ep07_rhs at the state (omega, v, T_N, distance) with N(t) given: (d omega/dt, dv/dt, dT_N/dt,
+    d distance/dt). RK4 needs N at t, t + h/2 twice and t + h: computed once each."""
+    r, j, m, _n0, _osc, _fn, lag, gain, mu_max, s_max, kappa, ck, sreg, fdx, rdx = p
     den = v if abs(v) >= sreg else math.copysign(sreg, v)
-    s = (omega * pv[E_R] - v) / den
-    factor = (7.5 / (3.6 * abs(v) + 44.0) + 0.161) / _CK_AT_REST if pv[E_CK] != 0.0 else 1.0
-    f_a = _mu59(pv[E_MU], pv[E_SMAX], pv[E_KAPPA], s) * factor * normal
-    out[0] = (t_n - pv[E_R] * f_a - _table(friction, pv[E_FDX], omega)) / pv[E_J]
-    out[1] = (f_a - _table(resistance, pv[E_RDX], v)) / pv[E_M]
-    out[2] = (pv[E_GAIN] * t_z - t_n) / pv[E_LAG] if pv[E_LAG] > 0.0 else 0.0
-    out[3] = v
+    s = (omega * r - v) / den
+    factor = (7.5 / (3.6 * abs(v) + 44.0) + 0.161) / _CK_AT_REST if ck != 0.0 else 1.0
+    f_a = _mu59(mu_max, s_max, kappa, s) * factor * normal
+    d_omega = (t_n - r * f_a - _table(friction, fdx, omega)) / j
+    d_v = (f_a - _table(resistance, rdx, v)) / m
+    d_tn = (gain * t_z - t_n) / lag if lag > 0.0 else 0.0
+    return d_omega, d_v, d_tn, v
 
 
 @_jit(f"void({_F}, {_A}, {_F}, {_A}, {_A}, {_A}, {_A})")
 def _ep07_rhs(t, x, t_z, pv, friction, resistance, out):
     """ep07_rhs (eqs. (1)-(5)) into ``out``."""
-    _ep07_rhs_n(x, t_z, pv, friction, resistance, _normal(pv, t), out)
+    p = ep07_params(pv)
+    out[0], out[1], out[2], out[3] = _ep07_rhs_s(x[0], x[1], x[2], t_z, _normal(p, t), p, friction, resistance)
 
 
 @_jit(f"void({_F}, {_A}, {_F}, {_F}, int64, {_A}, {_A}, {_A}, float64[:, :])")
 def ep07_rk4_into(t_s, x, u, h, n, pv, friction, resistance, work):
-    """protocol.rk4 with ep07_rhs in place: n steps of length h from (t_s, x), u held, into x;
-    ``work`` is scratch of shape (5, len(x)) (the offline kernel steps without allocating)."""
-    k = x.shape[0]
-    k1, k2, k3, k4, xs = work[0], work[1], work[2], work[3], work[4]
+    """protocol.rk4 with ep07_rhs in place: n steps of length h from (t_s, x), u held, into x.
+
+    The state is held in four floats and the parameters in a tuple for the whole call, so the
+    sub-steps run in registers; the arithmetic is protocol.rk4's, operation for operation (x_i +
+    0.5 h k1_i, ..., x_i + h/6 (k1_i + 2 k2_i + 2 k3_i + k4_i)). ``work`` (shape (5, 4)) is not
+    needed any more; kept so that callers need not change."""
+    p = ep07_params(pv)
+    w, v, tn, d = x[0], x[1], x[2], x[3]
     t = t_s
-    n_t = _normal(pv, t)
+    n_t = _normal(p, t)
     for _ in range(n):
-        n_half, n_end = _normal(pv, t + 0.5 * h), _normal(pv, t + h)
-        _ep07_rhs_n(x, u, pv, friction, resistance, n_t, k1)
-        for i in range(k):
-            xs[i] = x[i] + 0.5 * h * k1[i]
-        _ep07_rhs_n(xs, u, pv, friction, resistance, n_half, k2)
-        for i in range(k):
-            xs[i] = x[i] + 0.5 * h * k2[i]
-        _ep07_rhs_n(xs, u, pv, friction, resistance, n_half, k3)
-        for i in range(k):
-            xs[i] = x[i] + h * k3[i]
-        _ep07_rhs_n(xs, u, pv, friction, resistance, n_end, k4)
-        for i in range(k):
-            x[i] = x[i] + h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+        n_half, n_end = _normal(p, t + 0.5 * h), _normal(p, t + h)
+        a0, a1, a2, a3 = _ep07_rhs_s(w, v, tn, u, n_t, p, friction, resistance)
+        b0, b1, b2, b3 = _ep07_rhs_s(w + 0.5 * h * a0, v + 0.5 * h * a1, tn + 0.5 * h * a2, u, n_half, p, friction,
+                                     resistance)
+        c0, c1, c2, c3 = _ep07_rhs_s(w + 0.5 * h * b0, v + 0.5 * h * b1, tn + 0.5 * h * b2, u, n_half, p, friction,
+                                     resistance)
+        d0, d1, d2, d3 = _ep07_rhs_s(w + h * c0, v + h * c1, tn + h * c2, u, n_end, p, friction, resistance)
+        w = w + h / 6.0 * (a0 + 2.0 * b0 + 2.0 * c0 + d0)
+        v = v + h / 6.0 * (a1 + 2.0 * b1 + 2.0 * c1 + d1)
+        tn = tn + h / 6.0 * (a2 + 2.0 * b2 + 2.0 * c2 + d2)
+        d = d + h / 6.0 * (a3 + 2.0 * b3 + 2.0 * c3 + d3)
         t += h
         n_t = n_end  # N at the new t: the same t + h
+    x[0], x[1], x[2], x[3] = w, v, tn, d
 
 
 @_jit(f"{_A}({_F}, {_A}, {_F}, {_F}, int64, {_A}, {_A}, {_A})")
@@ -185,63 +201,93 @@ def ep07_pack(params, curve):
  P_MU, P_SMAX, P_KAPPA, P_SPEED_LOAD, P_TL, P_KL, P_W2REF, P_SREG) = range(25)
 
 
-@_jit(f"void({_F}, {_A}, {_F}, {_A}, {_A})")
-def _rig_rhs(t, x, t_z, pv, out):
-    """rig_rhs (mechanics, dq currents, current-loop PI) into ``out``."""
-    omega_1, omega_2, i_d, i_q, z_d, z_q = x[0], x[1], x[2], x[3], x[4], x[5]
-    r2, sreg = pv[P_R2], pv[P_SREG]
+_RP = "UniTuple(float64, 25)"
+
+
+@_jit(f"{_RP}({_A})")
+def rig_params(pv):
+    """pv (rig_pack's order) as a tuple (read once per call, held in registers)."""
+    return (pv[0], pv[1], pv[2], pv[3], pv[4], pv[5], pv[6], pv[7], pv[8], pv[9], pv[10], pv[11], pv[12], pv[13],
+            pv[14], pv[15], pv[16], pv[17], pv[18], pv[19], pv[20], pv[21], pv[22], pv[23], pv[24])
+
+
+@_jit(f"{_F}({_RP}, {_F})")
+def _rig_normal(p, t):
+    """PMSMRigParams' N(t)."""
+    return p[P_N] * (1.0 + p[P_OSC] * math.sin(2.0 * math.pi * p[P_FN] * t))
+
+
+@_jit(f"UniTuple({_F}, 7)({_F}, {_F}, {_F}, {_F}, {_F}, {_F}, {_F}, {_F}, {_RP})")
+def _rig_rhs_s(omega_1, omega_2, i_d, i_q, z_d, z_q, t_z, normal, p):
+    """rig_rhs (mechanics, dq currents, current-loop PI) at the state (omega_1, omega_2, i_d, i_q, z_d,
+    z_q, distance) with N(t) given: the seven derivatives."""
+    r2, sreg = p[P_R2], p[P_SREG]
     v = omega_2 * r2
     den = v if abs(v) >= sreg else math.copysign(sreg, v)
-    s = (omega_1 * pv[P_R1] - v) / den
-    normal = pv[P_N] * (1.0 + pv[P_OSC] * math.sin(2.0 * math.pi * pv[P_FN] * t))
-    f_a = _mu59(pv[P_MU], pv[P_SMAX], pv[P_KAPPA], s) * normal
-    pp, psi, l_d, l_q, r_s, w_c = pv[P_PP], pv[P_PSI], pv[P_LD], pv[P_LQ], pv[P_RS], pv[P_WC]
+    s = (omega_1 * p[P_R1] - v) / den
+    f_a = _mu59(p[P_MU], p[P_SMAX], p[P_KAPPA], s) * normal
+    pp, psi, l_d, l_q, r_s, w_c = p[P_PP], p[P_PSI], p[P_LD], p[P_LQ], p[P_RS], p[P_WC]
     t_e = 1.5 * pp * (psi * i_q + (l_d - l_q) * i_d * i_q)
-    if pv[P_SPEED_LOAD] == 0.0:
-        t_load = pv[P_TL] if omega_2 > 0.0 else 0.0
+    if p[P_SPEED_LOAD] == 0.0:
+        t_load = p[P_TL] if omega_2 > 0.0 else 0.0
     else:
-        t_load = pv[P_KL] * (omega_2 - pv[P_W2REF])
-    out[0] = (t_e - pv[P_R1] * f_a - pv[P_B1] * omega_1) / pv[P_J1]
-    out[1] = (r2 * f_a - t_load - pv[P_B2] * omega_2) / pv[P_J2]
+        t_load = p[P_KL] * (omega_2 - p[P_W2REF])
+    d_omega_1 = (t_e - p[P_R1] * f_a - p[P_B1] * omega_1) / p[P_J1]
+    d_omega_2 = (r2 * f_a - t_load - p[P_B2] * omega_2) / p[P_J2]
     omega_e = pp * omega_1
-    i_lim = pv[P_ILIM]
+    i_lim = p[P_ILIM]
     i_q_ref = max(-i_lim, min(i_lim, t_z / (1.5 * pp * psi)))
     e_d, e_q = -i_d, i_q_ref - i_q
     kp_d, kp_q = l_d * w_c, l_q * w_c
     ki = r_s * w_c
     u_d = kp_d * e_d + ki * z_d - omega_e * l_q * i_q
     u_q = kp_q * e_q + ki * z_q + omega_e * (l_d * i_d + psi)
-    u_max = pv[P_UDC] / math.sqrt(3.0)
+    u_max = p[P_UDC] / math.sqrt(3.0)
     u_d = max(-u_max, min(u_max, u_d))
     u_q = max(-u_max, min(u_max, u_q))
-    out[2] = (u_d - r_s * i_d + omega_e * l_q * i_q) / l_d
-    out[3] = (u_q - r_s * i_q - omega_e * (l_d * i_d + psi)) / l_q
-    out[4] = e_d
-    out[5] = e_q
-    out[6] = omega_2 * r2
+    d_i_d = (u_d - r_s * i_d + omega_e * l_q * i_q) / l_d
+    d_i_q = (u_q - r_s * i_q - omega_e * (l_d * i_d + psi)) / l_q
+    return d_omega_1, d_omega_2, d_i_d, d_i_q, e_d, e_q, omega_2 * r2
+
+
+@_jit(f"void({_F}, {_A}, {_F}, {_A}, {_A})")
+def _rig_rhs(t, x, t_z, pv, out):
+    """rig_rhs (mechanics, dq currents, current-loop PI) into ``out``."""
+    p = rig_params(pv)
+    out[0], out[1], out[2], out[3], out[4], out[5], out[6] = _rig_rhs_s(
+        x[0], x[1], x[2], x[3], x[4], x[5], t_z, _rig_normal(p, t), p)
 
 
 @_jit(f"void({_F}, {_A}, {_F}, {_F}, int64, {_A}, float64[:, :])")
 def rig_rk4_into(t_s, x, u, h, n, pv, work):
-    """protocol.rk4 with rig_rhs in place: n steps of length h from (t_s, x), u held, into x;
-    ``work`` is scratch of shape (5, len(x))."""
-    k = x.shape[0]
-    k1, k2, k3, k4, xs = work[0], work[1], work[2], work[3], work[4]
+    """protocol.rk4 with rig_rhs in place: n steps of length h from (t_s, x), u held, into x; the state
+    in seven floats and the parameters in a tuple for the whole call, protocol.rk4's arithmetic
+    operation for operation, N(t) once per stage time. ``work`` is not needed any more (kept for callers)."""
+    p = rig_params(pv)
+    x0, x1, x2, x3, x4, x5, x6 = x[0], x[1], x[2], x[3], x[4], x[5], x[6]
     t = t_s
+    n_t = _rig_normal(p, t)
     for _ in range(n):
-        _rig_rhs(t, x, u, pv, k1)
-        for i in range(k):
-            xs[i] = x[i] + 0.5 * h * k1[i]
-        _rig_rhs(t + 0.5 * h, xs, u, pv, k2)
-        for i in range(k):
-            xs[i] = x[i] + 0.5 * h * k2[i]
-        _rig_rhs(t + 0.5 * h, xs, u, pv, k3)
-        for i in range(k):
-            xs[i] = x[i] + h * k3[i]
-        _rig_rhs(t + h, xs, u, pv, k4)
-        for i in range(k):
-            x[i] = x[i] + h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+        g = 0.5 * h
+        n_half, n_end = _rig_normal(p, t + 0.5 * h), _rig_normal(p, t + h)
+        a0, a1, a2, a3, a4, a5, a6 = _rig_rhs_s(x0, x1, x2, x3, x4, x5, u, n_t, p)
+        b0, b1, b2, b3, b4, b5, b6 = _rig_rhs_s(x0 + g * a0, x1 + g * a1, x2 + g * a2, x3 + g * a3, x4 + g * a4,
+                                                x5 + g * a5, u, n_half, p)
+        c0, c1, c2, c3, c4, c5, c6 = _rig_rhs_s(x0 + g * b0, x1 + g * b1, x2 + g * b2, x3 + g * b3, x4 + g * b4,
+                                                x5 + g * b5, u, n_half, p)
+        d0, d1, d2, d3, d4, d5, d6 = _rig_rhs_s(x0 + h * c0, x1 + h * c1, x2 + h * c2, x3 + h * c3, x4 + h * c4,
+                                                x5 + h * c5, u, n_end, p)
+        q = h / 6.0
+        x0 = x0 + q * (a0 + 2.0 * b0 + 2.0 * c0 + d0)
+        x1 = x1 + q * (a1 + 2.0 * b1 + 2.0 * c1 + d1)
+        x2 = x2 + q * (a2 + 2.0 * b2 + 2.0 * c2 + d2)
+        x3 = x3 + q * (a3 + 2.0 * b3 + 2.0 * c3 + d3)
+        x4 = x4 + q * (a4 + 2.0 * b4 + 2.0 * c4 + d4)
+        x5 = x5 + q * (a5 + 2.0 * b5 + 2.0 * c5 + d5)
+        x6 = x6 + q * (a6 + 2.0 * b6 + 2.0 * c6 + d6)
         t += h
+        n_t = n_end  # N at the new t: the same t + h
+    x[0], x[1], x[2], x[3], x[4], x[5], x[6] = x0, x1, x2, x3, x4, x5, x6
 
 
 @_jit(f"{_A}({_F}, {_A}, {_F}, {_F}, int64, {_A})")
