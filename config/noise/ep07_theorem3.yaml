@@ -1,17 +1,22 @@
 # EP07 bogie, law "theorem3" tuned for sensor noise (issue 13; docs/tuning.md, "Lower loop gains
-# with c_mu's harmonic"): over config/ep07_theorem3.yaml, K = 150, beta = K_FT = 700, Gamma scaled
-# by (150/400)^2, and c_mu's adapted 2 Hz harmonic (gains.harmonic_hz; beyond the paper: assumes the
-# normal-force oscillation's frequency is known). 0.2 % white noise on omega and v: RMS 0.0018,
-# command at the limit 5.0 % (shipped file: 0.0041, 76 %); the estimator with the oscillation in its
-# force model (estimator.type kalman_oscillator, cost 90.3; with the plain kalman filter 20 %). Braking started at 6 m/s
-# loses the slip with K = 150 (the open-loop pole grows like 1/v): K is scheduled as K (10/v)^2
-# below 10 m/s (gains.k_reference_speed_m_s). Not the default file because the compiled kernel
-# (railslip_sim/scenarios/kernel.py) does not run these stages yet, and because the 2 Hz is
-# load-bearing: on a plant oscillating at 1.5 Hz (with noise) or 4 Hz (even clean) these files lose
-# the slip where the shipped ones hold; see docs/tuning.md.
-# tuned by railslip_sim.tools.tune (docs/tuning.md), cost 192.606:
+# with c_mu's harmonic" and "The estimator's noise model and drift boost"): over
+# config/ep07_theorem3.yaml, K = 150, beta = 625, K_FT = 700, Gamma scaled by ~(150/400)^2, and c_mu's
+# adapted 2 Hz harmonic (gains.harmonic_hz; beyond the paper: assumes the normal-force oscillation's
+# frequency is known). Estimator kalman_oscillator (the oscillation in its force model) with the
+# wheel-speed reading's std 0.2 % of |omega| (+ 0.005 rad/s), F_0 drift 1000 N/sqrt(s) raised by up
+# to 30x while the omega innovations are too large (estimator.innovation_window_s = 50 ms).
+# 0.2 % white noise on omega and v: RMS 0.0016, command at the limit 1.2 %,
+# torque TV 15.6x the clean run (seeds 1-3: RMS 0.0013-0.0019, 0.9-1.8 %, 15.2-15.7x; shipped file:
+# 0.0041, 76 %, 47x).
+# Braking started at 6 m/s loses the slip with K = 150 (the open-loop pole grows like 1/v): K is
+# scheduled as K (10/v)^2 below 10 m/s (gains.k_reference_speed_m_s). Not the default file: the
+# compiled kernel (railslip_sim/scenarios/kernel.py) does not run these stages, the paper laws'
+# adhesion-drop peaks are higher with it, and the 2 Hz is load-bearing (on a plant oscillating at
+# 1.5 Hz or 4 Hz these files lose the slip where the shipped ones hold); see docs/tuning.md.
+# Gains first found with (cost 192.606 then, with the plain kalman filter):
 #   python -m railslip_sim.tools.tune --law theorem3 --set gains.harmonic_hz=2.0 gains.harmonic_phase_lead_rad=1.4 gains.gamma_harmonic=3 gains.k=150 gains.beta=700 gains.k_ft=700 gains.k_reference_speed_m_s=10 gains.gamma=6.33:0.42:0.42 --jobs 2
-#   then: --base config/noise/ep07_theorem3.yaml --set estimator.type=kalman_oscillator estimator.adhesion_force_drift_n=1500 estimator.oscillation_drift_n=300 estimator.oscillation_hz=2.0
+# tuned by railslip_sim.tools.tune (docs/tuning.md), cost 42.952:
+#   python -m railslip_sim.tools.tune --law theorem3 --base config/noise/ep07_theorem3.yaml --set estimator.wheel_speed_noise_rad_s=0.005 estimator.wheel_speed_noise_relative=0.002 estimator.adhesion_force_drift_n=1000 estimator.innovation_window_s=0.05 gains.beta=625 gains.k_ft=700 --jobs 2 --write config/noise/ep07_theorem3.yaml
 /**:
   ros__parameters:
     base_params_file: ep07_theorem3.yaml
@@ -21,11 +26,14 @@
       harmonic_phase_lead_rad: 1.4
       gamma_harmonic: 3.0
       k: 150.0
-      beta: 700.0
+      beta: 625.0
       k_ft: 700.0
       k_reference_speed_m_s: 10.0
     estimator:
       type: kalman_oscillator
-      adhesion_force_drift_n: 1500.0
+      adhesion_force_drift_n: 1000.0
       oscillation_drift_n: 300.0
       oscillation_hz: 2.0
+      wheel_speed_noise_rad_s: 0.005
+      wheel_speed_noise_relative: 0.002
+      innovation_window_s: 0.05

@@ -164,10 +164,14 @@ def _fmt_cand(c: dict[str, Any]) -> str:
 
 
 def _fmt_results(results, targets) -> str:
+    """Per scenario: RMS / utilisation / share at the limit / torque TV over the clean run's (L: lost)."""
     out = []
+    clean_tv = results[targets[0].scenario]["tv"]
     for t in targets:
         r = results[t.scenario]
-        out.append(f"{Path(t.scenario).stem}:{r['rms']:.4f}/{r['util']:.4f}/{r['sat']:.3f}" + ("L" if r["lost"] else ""))
+        tv = r["tv"] / clean_tv if clean_tv else math.nan
+        out.append(f"{Path(t.scenario).stem}:{r['rms']:.4f}/{r['util']:.4f}/{r['sat']:.3f}/{tv:.1f}x"
+                   + ("L" if r["lost"] else ""))
     return " ".join(out)
 
 

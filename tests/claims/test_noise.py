@@ -13,7 +13,9 @@ from railslip_control.runtime.parameters import load_params_file
 RAW = {"estimator.type": "none"}
 NOISE_GAINS = ("gains.k", "gains.beta", "gains.k_ft", "gains.gamma", "gains.harmonic_hz", "gains.gamma_harmonic",
                "gains.harmonic_phase_lead_rad", "gains.k_reference_speed_m_s", "estimator.type",
-               "estimator.adhesion_force_drift_n", "estimator.oscillation_drift_n", "estimator.oscillation_hz")
+               "estimator.adhesion_force_drift_n", "estimator.oscillation_drift_n", "estimator.oscillation_hz",
+               "estimator.wheel_speed_noise_rad_s", "estimator.wheel_speed_noise_relative", "estimator.innovation_window_s",
+               "estimator.drift_boost_max")
 
 
 def noise_tuned(law):
@@ -57,25 +59,49 @@ def test_outliers_are_rejected():
 
 
 
+def total_variation_ratio(traces, clean_traces):
+    return float(np.sum(np.abs(np.diff(traces["torque_command_nm"])))
+                 / np.sum(np.abs(np.diff(clean_traces["torque_command_nm"]))))
+
+
 def test_two_tenths_percent_noise_on_omega_and_v_with_the_harmonic_and_lower_gains():
     """0.2 % white on omega and v (issue 13's hardest row; targets RMS <= 0.002, at the limit
-    <= 2 %): config/noise/ep07_theorem3.yaml measured 0.0018 and 5.0 % (docs/tuning.md), bounds
-    0.0025 and 8 %; the same gains with the shipped random-walk filter (estimator.type kalman,
-    F drift 2e4 N/sqrt(s)) 0.0017 and 20 % (with its drift at 1.5e3 it misses the clean run's bound,
-    RMS 0.0016); the shipped config/ep07_theorem3.yaml (K = 400, beta = K_FT = 1000, no harmonic) 0.0041 and
-    76 %. The clean run keeps RMS <= 0.0005."""
+    <= 2 %, torque TV <= 3x the clean run): config/noise/ep07_theorem3.yaml measured 0.0016, 1.2 %,
+    15.6x (docs/tuning.md), bounds 0.0022, 3 %, 20x; the overlay before (fixed wheel-speed std
+    0.035 rad/s, F_0 drift 1500 N/sqrt(s), no boost, beta 700) 0.0018, 5.0 %, 25.1x; the same gains with the
+    random-walk filter (estimator.type kalman, F drift 2e4 N/sqrt(s)) far more at the limit; the
+    shipped config/ep07_theorem3.yaml (K = 400, beta = K_FT = 1000, no harmonic) 0.0041 and 76 %. The
+    clean run keeps RMS <= 0.0005."""
     tuned = noise_tuned("theorem3")
     scenario = "suite/noise/white_both_0p2.yaml"
     traces, m, _ = run_case("theorem3", scenario, controller=tuned)
-    walk = {**tuned, "estimator.type": "kalman", "estimator.adhesion_force_drift_n": 20_000.0}
+    clean_traces, clean, _ = run_case("theorem3", controller=tuned)
+    walk = {**tuned, "estimator.type": "kalman", "estimator.adhesion_force_drift_n": 20_000.0,
+            "estimator.wheel_speed_noise_rad_s": 0.035}
     walk_traces, _, _ = run_case("theorem3", scenario, controller=walk)
     prev_traces, prev, _ = run_case("theorem3", scenario)
-    _, clean, _ = run_case("theorem3", controller=tuned)
-    assert m.rms_slip_error <= 0.0025 and m.adhesion_utilisation >= 0.998  # 99.90 % measured (no target here)
-    assert saturated_fraction(traces) <= 0.08
+    assert m.rms_slip_error <= 0.0022 and m.adhesion_utilisation >= 0.998  # 99.90 % measured (no target here)
+    assert saturated_fraction(traces) <= 0.03
+    assert total_variation_ratio(traces, clean_traces) <= 20.0
+    after = traces["t_s"] >= 0.5
+    assert np.std(traces["slip_estimated"][after] - traces["slip"][after]) <= 0.001  # 0.00083 measured
     assert saturated_fraction(walk_traces) > 0.15
     assert prev.rms_slip_error > 0.0035 and saturated_fraction(prev_traces) > 0.6
     assert clean.rms_slip_error <= 0.0005 and clean.adhesion_utilisation >= 0.999
+
+
+def test_the_drift_boost_keeps_the_filter_where_the_fixed_drift_loses_it():
+    """Seed 3 of the 0.2 % row with the noise-tuned Theorem 3: with the force drift fixed
+    (estimator.innovation_window_s = 0) the filter loses the force and the slip is lost (RMS 0.37
+    measured); with the innovation-driven boost of the overlay it holds (RMS 0.0015)."""
+    tuned = noise_tuned("theorem3")
+    seed3 = {"seed": 3}
+    _, m, _ = run_case("theorem3", "suite/noise/white_both_0p2.yaml", controller=tuned, scenario_overrides=seed3)
+    fixed_traces, fixed, _ = run_case("theorem3", "suite/noise/white_both_0p2.yaml",
+                                      controller={**tuned, "estimator.innovation_window_s": 0.0},
+                                      scenario_overrides=seed3)
+    assert m.rms_slip_error <= 0.0025
+    assert np.max(np.abs(fixed_traces["slip"][fixed_traces["t_s"] >= 0.5])) > 0.3
 
 
 def test_the_noise_tuned_gains_brake_from_6_m_s_only_with_the_speed_scheduled_k():
