@@ -329,9 +329,10 @@ class AdaptiveSlipController(SlipLaw):
         return self.loop.filter_state
 
     def state_finite(self) -> bool:
-        th, a, isfinite = self.theta, self.a, math.isfinite  # a plain chain: a generator costs ~0.4 us a step
-        return (isfinite(th[0]) and isfinite(th[1]) and isfinite(th[2]) and isfinite(a[0]) and isfinite(a[1])
-                and isfinite(self.theta_h[0]) and isfinite(self.theta_h[1]))
+        # a plain chain: a generator costs ~0.4 us a step
+        (c_mu, c_f1, c_f2), (a_1, a_2), (h_c, h_s), isfinite = self.theta, self.a, self.theta_h, math.isfinite
+        return (isfinite(c_mu) and isfinite(c_f1) and isfinite(c_f2) and isfinite(a_1) and isfinite(a_2)
+                and isfinite(h_c) and isfinite(h_s))
 
     def adaptive_state(self) -> tuple[float, float, float, float, float, float]:
         th, a = self.theta, self.a
@@ -345,7 +346,7 @@ class AdaptiveSlipController(SlipLaw):
         reaches T_z amplified by ~(J v/R) K tau_0 (beta + K_FT) while the lag (tau = 0.3 s) passes
         almost nothing of it above a few tens of rad/s to the wheel: this filter bounds what the
         command carries at frequencies the drive cannot follow."""
-        hz = self.gains.command_lowpass_hz
+        hz = self.settings.command_lowpass_hz  # self.gains, without the property call (hot path)
         if hz <= 0.0:
             return raw_nm
         y = self._command_lp
@@ -372,17 +373,17 @@ class AdaptiveSlipController(SlipLaw):
     def _outer(self, omega_rad_s, v_m_s, s_d, dt_s, accel_m_s2, s_d_rate_1_s):
         """Steps 0 and 2: the (filtered) v, the slip s and the outer loop's (e, xi, T_Nd, alpha);
         returns (v, s, outer); shared by every law that specialises the torque loop."""
-        if self.settings.velocity_filter_hz > 0.0:
+        g = self.settings
+        if g.velocity_filter_hz > 0.0:
             v_m_s = self._filtered_velocity(v_m_s, dt_s)
         s = slip(omega_rad_s, v_m_s, self.model.wheel_radius_m)
-        g = self.settings
         k = g.k
         if g.k_reference_speed_m_s > 0.0 and abs(v_m_s) < g.k_reference_speed_m_s:  # K (v_K/v)^2 below v_K
             ratio = g.k_reference_speed_m_s / abs(v_m_s)
             k = min(k * ratio * ratio, K_SCHEDULE_MAX * k)
         e, xi, t_nd, alpha = self.tracking.outer(
             self.theta, k, s, omega_rad_s, v_m_s, accel_m_s2, s_d, s_d_rate_1_s)
-        if self.settings.harmonic_hz > 0.0:  # c_mu's harmonic: T_Nd of (16)/(49) with c_mu + h(t)
+        if g.harmonic_hz > 0.0:  # c_mu's harmonic: T_Nd of (16)/(49) with c_mu + h(t)
             ph = self._harmonic_phase
             h = self.theta_h[0] * math.cos(ph) + self.theta_h[1] * math.sin(ph)
             t_nd -= h * xi[0] / self.tracking.input_gain(v_m_s)
@@ -392,7 +393,7 @@ class AdaptiveSlipController(SlipLaw):
              accel_m_s2: float = 0.0, s_d_rate_1_s: float = 0.0) -> float:
         """The template step (:class:`SlipLaw`), then the harmonic's phase advanced by dt."""
         t_z = super().step(omega_rad_s, v_m_s, torque_nm, s_d, dt_s, accel_m_s2, s_d_rate_1_s)
-        hz = self.gains.harmonic_hz
+        hz = self.settings.harmonic_hz
         if hz > 0.0 and math.isfinite(dt_s) and dt_s > 0.0:
             self._harmonic_phase = math.fmod(self._harmonic_phase + 2.0 * math.pi * hz * dt_s, 2.0 * math.pi)
         return t_z
@@ -438,12 +439,14 @@ class AdaptiveSlipController(SlipLaw):
             # comprehension over three entries costs the step 0.3-1 us in CPython)
             c_mu, c_f1, c_f2 = self.theta
             g_mu, g_f1, g_f2 = g.gamma
-            self.theta = [c_mu + rate * g_mu * (e * xi[0] - leak * c_mu), c_f1 + rate * g_f1 * (e * xi[1] - leak * c_f1),
-                          c_f2 + rate * g_f2 * (e * xi[2] - leak * c_f2)]
+            xi_1, xi_2, xi_3 = xi
+            self.theta = [c_mu + rate * g_mu * (e * xi_1 - leak * c_mu), c_f1 + rate * g_f1 * (e * xi_2 - leak * c_f1),
+                          c_f2 + rate * g_f2 * (e * xi_3 - leak * c_f2)]
             if g.harmonic_hz > 0.0:
-                self._adapt_harmonic(e, xi[0], leak, rate)
+                self._adapt_harmonic(e, xi_1, leak, rate)
             if xi_a is not None:  # a += dt (e_T Upsilon xi_T - sigma ||e|| Upsilon a)
                 a_1, a_2 = self.a
                 u_1, u_2 = g.upsilon
-                self.a = [a_1 + dt_s * u_1 * (e_t * xi_a[0] - leak * a_1), a_2 + dt_s * u_2 * (e_t * xi_a[1] - leak * a_2)]
+                xi_t1, xi_t2 = xi_a
+                self.a = [a_1 + dt_s * u_1 * (e_t * xi_t1 - leak * a_1), a_2 + dt_s * u_2 * (e_t * xi_t2 - leak * a_2)]
         self.loop.advance(self.t_nd, dt_s)

@@ -151,17 +151,17 @@ class CommandFilter(TorqueInput):
     def __init__(self, gains: Gains) -> None:
         super().__init__(gains)
         self.filter = FirstOrderFilter(gains.beta)
-        self.p1, self.p2 = gains.p1, gains.p2  # p_1, p_2 of (27), once (the loop is rebuilt on retune)
+        # p_1, p_2 of (27), beta and K_FT read once (the loop is rebuilt on retune; command() runs every step)
+        self.p1, self.p2, self.beta, self.k_ft = gains.p1, gains.p2, gains.beta, gains.k_ft
 
     def reset(self, t_nd: float) -> None:
         self.filter.reset(t_nd)
 
     def command(self, t_nd: float, torque_nm: float, alpha: float, a: list[float]):
-        g = self.gains
         z = self.filter.y
         e_ft = torque_nm - z
-        xi_ft = (g.beta * (z - t_nd), -self.p1 * torque_nm)
-        t_z = (-(a[0] * xi_ft[0] + a[1] * xi_ft[1]) - g.k_ft * e_ft + alpha) / self.p2
+        xi_ft = (self.beta * (z - t_nd), -self.p1 * torque_nm)
+        t_z = (-(a[0] * xi_ft[0] + a[1] * xi_ft[1]) - self.k_ft * e_ft + alpha) / self.p2
         return t_z, e_ft, xi_ft
 
     def advance(self, t_nd: float, dt_s: float) -> None:

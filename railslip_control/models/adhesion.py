@@ -19,6 +19,7 @@ mu_0 of eq. (8)) use this class; any object with ``mu(s) -> float`` and
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -47,12 +48,18 @@ class AdhesionCurve59:
     def __post_init__(self) -> None:
         check_positive(self, ("mu_max", "s_max", "kappa"))
 
+    @functools.cached_property  # mu() runs in every control step (xi_f) and plant evaluation; the dataclass is frozen
+    def _kappa2_terms(self) -> tuple[float, float]:
+        """(2 mu_max s_max, s_max^2): the constants of (59) with kappa = 2, computed once."""
+        return 2.0 * self.mu_max * self.s_max, self.s_max * self.s_max
+
     def mu(self, s: float) -> float:
         """mu_a(s) for one slip value; odd in s (eq. (59) and Sec. 2.1)."""
         a = abs(s)
         k = self.kappa
-        if k == 2.0:  # the paper's case, without pow()
-            value = 2.0 * self.mu_max * self.s_max * a / (self.s_max * self.s_max + a * a)
+        if k == 2.0:  # the paper's case, without pow(): 2 mu_max s_max a / (s_max^2 + a^2)
+            two_mu_s, s_max2 = self._kappa2_terms
+            value = two_mu_s * a / (s_max2 + a * a)
         else:
             value = 2.0 * self.mu_max * (self.s_max * a) ** (0.5 * k) / (self.s_max**k + a**k)
         return value if s >= 0.0 else -value

@@ -91,6 +91,12 @@ class NominalModel:
             return self.normal_force_n
         return self.mass_kg * STANDARD_GRAVITY_M_S2
 
+    @functools.cached_property  # read in every control step (xi_f); the dataclass is frozen
+    def inertia_terms(self) -> tuple[float, float, float]:
+        """(R^2/J, -R/J, -R^2/J - 1/M): the constant factors of the regressors (13) and (48)."""
+        r, j, m = self.wheel_radius_m, self.wheel_inertia_kg_m2, self.mass_kg
+        return r * r / j, -r / j, -r * r / j - 1.0 / m
+
     def mu0(self, s: float) -> float:
         """theta_mu0^T xi_mu(s) of (8): the nominal adhesion coefficient [-]."""
         return self.adhesion.mu(s)
@@ -118,12 +124,13 @@ def xi_f_slip(
 
     Requires v != 0; callers guard with the velocity band.
     """
-    r, j, m = model.wheel_radius_m, model.wheel_inertia_kg_m2, model.mass_kg
+    r2_j, neg_r_j, _ = model.inertia_terms  # R^2/J, -R/J
     inv_v = 1.0 / v_m_s
+    s1_m = (s + 1.0) / model.mass_kg  # (s+1)/M
     return (
-        -inv_v * (r * r / j + (s + 1.0) / m) * model.n0 * model.adhesion.mu(s),  # mu_0(s) of (8)
-        -r / j * inv_v * model.friction_torque0(omega_rad_s),
-        (s + 1.0) / m * inv_v * model.resistance_force0(v_m_s),
+        -inv_v * (r2_j + s1_m) * model.n0 * model.adhesion.mu(s),  # mu_0(s) of (8)
+        neg_r_j * inv_v * model.friction_torque0(omega_rad_s),
+        s1_m * inv_v * model.resistance_force0(v_m_s),
     )
 
 
@@ -136,11 +143,11 @@ def xi_f_slip_velocity(
 
     mu_0 still needs the slip s, so (48) too is only meaningful inside the velocity band.
     """
-    r, j, m = model.wheel_radius_m, model.wheel_inertia_kg_m2, model.mass_kg
+    _, neg_r_j, neg_r2_j_1_m = model.inertia_terms  # -R/J, -R^2/J - 1/M
     return (
-        (-r * r / j - 1.0 / m) * model.n0 * model.adhesion.mu(s),  # mu_0(s) of (8)
-        -r / j * model.friction_torque0(omega_rad_s),
-        model.resistance_force0(v_m_s) / m,
+        neg_r2_j_1_m * model.n0 * model.adhesion.mu(s),  # mu_0(s) of (8)
+        neg_r_j * model.friction_torque0(omega_rad_s),
+        model.resistance_force0(v_m_s) / model.mass_kg,
     )
 
 
