@@ -86,8 +86,9 @@ def evaluate(law: str, overrides: dict[str, Any], scenario: str, base_file: str 
     limit = float(values["limits.torque_max_nm"])
     slip = traces["slip"][after]
     lost = bool(np.any(~np.isfinite(slip)) or np.max(np.abs(slip)) > LOST_SLIP or len(traces["t_s"]) == 0)
+    est = traces["slip_estimated"][after] - slip  # the estimation stage's slip error (NaN: pass-through)
     return {"rms": m.rms_slip_error, "max": m.max_slip_error, "util": m.adhesion_utilisation,
-            "tv": m.torque_total_variation_nm,
+            "tv": m.torque_total_variation_nm, "est_slip_std": float(np.std(est)) if len(est) else math.nan,
             "sat": float(np.mean(np.abs(traces["torque_command_nm"][after]) >= limit * (1.0 - 1e-9))),
             "lost": float(lost)}
 

@@ -110,9 +110,12 @@ def main() -> None:
               f"{tracking / total:>10.1%}{saturated / total:>11.1%}{(total - tracking - saturated) / total:>7.1%}")
     values = load_params_file(CONFIG / "ep07_theorem3.yaml")
     for kind, extra in (("none", {}), ("kalman", {}), ("kalman", {"estimator.accel_noise_m_s2": 0.05}),
-                        ("kalman_oscillator", {})):
+                        ("kalman_oscillator", {}),
+                        ("kalman_oscillator", {"estimator.innovation_window_s": 0.05,
+                                               "estimator.wheel_speed_noise_relative": 0.002})):
         est_ns, pi_ns = estimator_lockstep({**values, "estimator.type": kind, **extra})
-        label = f"estimator {kind}" + (" + accel" if extra else "")
+        label = f"estimator {kind}" + (" + boost, rel." if "estimator.innovation_window_s" in extra
+                                       else " + accel" if extra else "")
         print(f"{label:<28}{est_ns / 1e3:>10.2f}{pi_ns / 1e3:>10.2f}{est_ns / pi_ns:>8.2f}")
 
 

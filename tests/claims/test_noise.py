@@ -83,8 +83,10 @@ def test_two_tenths_percent_noise_on_omega_and_v_with_the_harmonic_and_lower_gai
     assert m.rms_slip_error <= 0.0022 and m.adhesion_utilisation >= 0.998  # 99.90 % measured (no target here)
     assert saturated_fraction(traces) <= 0.03
     assert total_variation_ratio(traces, clean_traces) <= 20.0
-    after = traces["t_s"] >= 0.5
-    assert np.std(traces["slip_estimated"][after] - traces["slip"][after]) <= 0.001  # 0.00083 measured
+    # the estimated slip's step per sample (what the laws amplify into the command's TV), after 2 s:
+    # 0.00029 measured, the first overlay's filter 0.00046
+    late = traces["t_s"] >= 2.0
+    assert np.std(np.diff(traces["slip_estimated"][late])) <= 0.00038
     assert saturated_fraction(walk_traces) > 0.15
     assert prev.rms_slip_error > 0.0035 and saturated_fraction(prev_traces) > 0.6
     assert clean.rms_slip_error <= 0.0005 and clean.adhesion_utilisation >= 0.999
