@@ -1,7 +1,9 @@
 # EP07 bogie, law "theorem3_cfb": Theorem 3 made saturation-aware (bounded T_Nd and command filter,
 # compensated tracking errors; railslip_control/laws/saturation_aware.py) with the re-adhesion
 # supervisor on (railslip_control/supervision/readhesion.py; it glides the reference down from the slip's
-# peak after a trip, hands back through the peak seeker and ramps back to s_d when the rail gets better).
+# peak after a trip, once its landing prediction (supervisor.landing_lag_s = the drive's tau) says a full
+# torque from now ends the wheel's fall near the recovery reference;
+# it hands back through the peak seeker and ramps back to s_d when the rail gets better).
 # Beyond the paper: docs/adhesion_loss.md.
 # The gains are those of ep07_theorem3.yaml (tau = 0.3 s drive, tau_0 = 0.2 s).
 /**:
@@ -10,4 +12,5 @@
     law: theorem3_cfb
     gains: {filter_rate_margin: 0.7}
     supervisor: {enabled: true, glide_rate_1_s: 10.0, hold_s: 0.1, hand_back: peak_seeking, rail_return_margin: 0.02,
-                 recovery_fraction: 0.55}
+                 recovery_fraction: 0.55,
+                 landing_lag_s: 0.3}

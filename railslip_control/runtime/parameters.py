@@ -191,6 +191,11 @@ CONTROLLER_PARAMETERS: tuple[ParamSpec, ...] = (
     _p("supervisor.rail_return_margin", _S.rail_return_margin, "-", "while holding or seeking, ramp back to s_d "
        "once the slip is this far below the reference for persistence_s (the rail got better); 0: off",
        lo=0.0, hi=1.0),
+    _p("supervisor.landing_lag_s", _S.landing_lag_s, "s", "the drive's torque lag for the landing prediction: "
+       "after a trip, glide only once a full torque from now is predicted to end the wheel's fall within "
+       "landing_margin of the recovery reference; 0: glide as soon as the slip turns", lo=0.0, hi=10.0),
+    _p("supervisor.landing_margin", _S.landing_margin, "-", "how far beyond the recovery reference the "
+       "predicted end of the fall may be", lo=0.0, hi=1.0),
     # -- automatic s_d (railslip_control.estimation.adhesion_observer, docs/adhesion_loss.md; beyond the paper)
     _p("s_d_mode", _PS.mode, "-", "fixed: track s_d; peak_seeking: move it to the peak of the estimated mu(s)",
        choices=S_D_MODES),
@@ -449,11 +454,12 @@ def make_supervisor(values: dict[str, Any]) -> ReadhesionSupervisor:
     """A fresh re-adhesion supervisor (hands s_d on unchanged unless ``supervisor.enabled``), with
     the peak seeker in front of it when ``s_d_mode`` is peak_seeking."""
     ps = peak_seeking_settings(values)
-    model = build_settings(values)[0]
+    model, gains, limits = build_settings(values)
     seeker = PeakSeeker(model, ps) if ps.mode == "peak_seeking" else None
     settings = supervisor_settings(values)
     hand_back = PeakSeeker(model, replace(ps, mode="peak_seeking")) if settings.hand_back == "peak_seeking" else None
-    return ReadhesionSupervisor(settings, seeker, hand_back)
+    return ReadhesionSupervisor(settings, seeker, hand_back, model=model,
+                                torque_max_nm=gains.gamma0 * limits.torque_max_nm)
 
 
 def make_estimator(values: dict[str, Any]) -> AxleEstimator:

@@ -32,6 +32,18 @@ to s_d would put the wheel past the new peak; the seeker
 settings) climbs from the recovery reference to the estimated peak instead. Both are beyond the
 paper; both are off unless configured (``config/ep07_theorem3_cfb.yaml`` turns them on).
 
+Landing (``landing_lag_s`` tau > 0; 0: off): the glide starts only once the slip has turned *and*
+a full torque from now, sign gamma_0 T_max through the lag tau, is predicted to end the wheel's
+fall (sign d omega/dt >= 0) within ``landing_margin`` of the recovery reference; until then the
+reference stays at r_rec and the law keeps cutting. The prediction integrates the torque balance
+(1), J d omega/dt = T_N - R F_a - T_f, forward (Euler, ``LANDING_STEP_S``, at most
+``LANDING_HORIZON_S``) at constant v, with F_a(s) = F_now mu_0(s) / mu_0(s_now): the nominal curve's
+shape through the force the torque balance gives now (d omega/dt = v ds/dt / R). Without it the
+glide released the cut as soon as the slip turned, the torque was still near its lowest when the
+wheel re-adhered, and the wheel crashed through the peak to a slip near 0 and waited there for the
+lagging torque; a later release costs a little descent speed but lands with more torque.
+Beyond the paper; off unless configured.
+
 Trip (macro-slip), in traction and braking alike (signs by sign(s_d)): the slip is beyond the
 reference by more than ``slip_margin`` and still growing faster than ``slip_rate_threshold_1_s``,
 or beyond it by more than ``slip_excess`` whatever its rate; either condition must hold for
@@ -62,6 +74,8 @@ HAND_BACK_RAMP = "ramp"
 HAND_BACK_PEAK_SEEKING = "peak_seeking"
 HAND_BACKS = (HAND_BACK_RAMP, HAND_BACK_PEAK_SEEKING)
 RAIL_RETURN_ARM_S = 0.05  # s near the held/sought reference before a shortfall counts as a better rail
+LANDING_STEP_S = 0.002  # Euler step of the landing prediction [s]
+LANDING_HORIZON_S = 0.8  # how far ahead it looks [s]
 
 
 @dataclass(frozen=True)
@@ -80,6 +94,8 @@ class SupervisorSettings:
     glide_rate_1_s: float = 0.0
     hand_back: str = HAND_BACK_RAMP
     rail_return_margin: float = 0.0
+    landing_lag_s: float = 0.0  # the drive's torque lag tau for the landing prediction [s]; 0: glide at the turn
+    landing_margin: float = 0.2  # the predicted stop may be this far beyond the recovery reference [-]
 
     def __post_init__(self) -> None:
         if self.hand_back not in HAND_BACKS:
@@ -87,18 +103,26 @@ class SupervisorSettings:
                              f"got {self.hand_back!r}")
         check_positive(self, ("slip_margin", "slip_rate_threshold_1_s", "slip_excess", "recovery_fraction",
                               "settle_band", "ramp_rate_1_s"))
-        check_positive(self, ("persistence_s", "hold_s", "glide_rate_1_s", "rail_return_margin"), allow_zero=True)
+        check_positive(self, ("persistence_s", "hold_s", "glide_rate_1_s", "rail_return_margin",
+                              "landing_lag_s", "landing_margin"), allow_zero=True)
         if self.recovery_fraction > 1.0:
             raise ValueError("SupervisorSettings.recovery_fraction must be <= 1")
 
 
 class ReadhesionSupervisor:
     """``peak_seeker`` (a :class:`~railslip_control.estimation.adhesion_observer.PeakSeeker`, or
-    None for ``s_d_mode: fixed``) moves s_d to the estimated peak before the supervisor acts."""
+    None for ``s_d_mode: fixed``) moves s_d to the estimated peak before the supervisor acts.
+    ``model`` (the law's :class:`~railslip_control.models.nominal_models.NominalModel`) and
+    ``torque_max_nm`` (gamma_0 T_max, the largest torque the drive delivers) feed the landing
+    prediction (``landing_lag_s`` > 0)."""
 
-    def __init__(self, settings: SupervisorSettings, peak_seeker=None, hand_back_seeker=None) -> None:
+    def __init__(self, settings: SupervisorSettings, peak_seeker=None, hand_back_seeker=None, model=None,
+                 torque_max_nm: float = math.nan) -> None:
         if settings.enabled and settings.hand_back == HAND_BACK_PEAK_SEEKING and hand_back_seeker is None:
             raise ValueError("ReadhesionSupervisor: hand_back peak_seeking needs a hand_back_seeker")
+        if settings.enabled and settings.landing_lag_s > 0.0 and (model is None or not torque_max_nm > 0.0):
+            raise ValueError("ReadhesionSupervisor: landing_lag_s > 0 needs the model and torque_max_nm")
+        self.model, self.torque_max_nm = model, torque_max_nm
         self.settings = settings
         self.peak_seeker = peak_seeker
         self.hand_back_seeker = hand_back_seeker
@@ -152,6 +176,40 @@ class ReadhesionSupervisor:
         self._better_s += dt_s
         return self._better_s >= st.persistence_s - 1e-12
 
+    def landing_stop(self, s: float, s_rate_1_s: float, omega_rad_s: float, torque_nm: float, sign: float) -> float:
+        """The slip at which the wheel's fall back from a macro-slip would end (its excess stops
+        shrinking: sign d omega/dt >= 0) if the drive were commanded sign gamma_0 T_max from now
+        (module docstring, "Landing"); nan where it cannot be predicted."""
+        m, tau = self.model, self.settings.landing_lag_s
+        r, j, c = m.wheel_radius_m, m.wheel_inertia_kg_m2, m.friction_coeff_nm_s_rad
+        curve = m.adhesion
+        v = omega_rad_s * r / (1.0 + s) if s > -1.0 else math.nan
+        mu_now = curve.mu(s)
+        if not (math.isfinite(v) and v > 0.5 and math.isfinite(torque_nm) and abs(mu_now) > 1e-9):
+            return math.nan
+        # F_a now from the torque balance (1), d omega/dt = v ds/dt / R (the vehicle's acceleration neglected)
+        force_scale = (torque_nm - c * omega_rad_s - j * v * s_rate_1_s / r) / r / mu_now
+        if not force_scale > 0.0:  # F_a against the slip's sign: the inputs are not a wheel on a rail
+            return math.nan
+        target, h = sign * self.torque_max_nm, LANDING_STEP_S
+        omega, torque, slip = omega_rad_s, torque_nm, s
+        for _ in range(int(LANDING_HORIZON_S / h)):
+            slip = (omega * r - v) / v
+            accel = (torque - r * force_scale * curve.mu(slip) - c * omega) / j
+            if sign * accel >= 0.0 or sign * slip <= 0.0:
+                return slip
+            omega += h * accel
+            torque += h * (target - torque) / tau
+        return slip
+
+    def _may_land(self, s: float, s_rate_1_s: float, omega_rad_s: float, torque_nm: float, sign: float) -> bool:
+        """The glide may start: no landing prediction is configured or possible, or it says the fall
+        would end within ``landing_margin`` of the recovery reference."""
+        if self.settings.landing_lag_s <= 0.0:
+            return True
+        stop = self.landing_stop(s, s_rate_1_s, omega_rad_s, torque_nm, sign)
+        return not math.isfinite(stop) or sign * (stop - self._target) <= self.settings.landing_margin
+
     def step(self, s: float, s_rate_1_s: float, s_d: float, s_d_rate_1_s: float,
              dt_s: float, omega_rad_s: float = math.nan, torque_nm: float = math.nan) -> tuple[float, float]:
         """(reference, its rate) for the law this sample. omega and T_N feed the peak seeker."""
@@ -179,7 +237,8 @@ class ReadhesionSupervisor:
         if self.state == RECOVERING:
             rate = 0.0
             if st.glide_rate_1_s > 0.0:  # glide down from the slip's peak (module docstring)
-                if not self._gliding and sign * s_rate_1_s < 0.0 and sign * (s - self._target) > st.settle_band:
+                if (not self._gliding and sign * s_rate_1_s < 0.0 and sign * (s - self._target) > st.settle_band
+                        and self._may_land(s, s_rate_1_s, omega_rad_s, torque_nm, sign)):
                     self._gliding, self.reference = True, s
                 if self._gliding:
                     rate = -st.glide_rate_1_s * (self.reference - self._target)

@@ -276,7 +276,8 @@ class VehicleController:
         self._shape = sup is not None and sup.enabled  # the supervisor shapes the law's reference
         if detect:  # detection runs on the supervisor's trip rule whether or not it shapes
             sup = replace(sup, enabled=True) if sup is not None else SupervisorSettings(enabled=True)
-        self.supervisors = [ReadhesionSupervisor(sup) for _ in range(n)] if sup is not None else None
+        self.supervisors = [ReadhesionSupervisor(sup, model=self.laws[0].model, torque_max_nm=t_max)
+                            for _ in range(n)] if sup is not None else None
         self.cuts = [FastCut(st.fast_cut, t_max) for _ in range(n)] if st.fast_cut is not None else None
         self.coordinator = AxleCoordinator(offsets_m, st.coordinator, t_max) if st.coordinator is not None else None
         self.x1_m = 0.0

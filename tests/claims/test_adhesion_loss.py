@@ -32,9 +32,11 @@ def test_after_a_drop_the_saturation_aware_law_with_the_supervisor_leaves_the_re
     through the whole second and does not settle in it; theorem3_cfb + supervisor (glide and
     peak-seeking hand-back) settles on its reference within 0.4 s, saturates <= 40 % of the second
     and uses >= 70 % of the adhesion in it (before the glide and the hand-back: 41.7 % and 53.9 %),
-    and over the run 95.6 %, above the exact-model oracle (95.1 %): on the return to the dry rail
+    and over the run 95.8 %, above the exact-model oracle (95.1 %): on the return to the dry rail
     at 3.5 s the supervisor's rail_return_margin ramps the reference back to s_d at once instead
-    of letting the seeker climb from the wet peak (94.8 % without it)."""
+    of letting the seeker climb from the wet peak (94.8 % without it), and the landing prediction
+    (supervisor.landing_lag_s) releases the cut so that the wheel lands with more torque (95.6 %
+    and 71.1 % of the drop second without it)."""
     paper, _ = _run("theorem3", LOSS / "drop_012_moved.yaml")
     aware, supervisor = _run("theorem3_cfb", LOSS / "drop_012_moved.yaml")
     p = drop_figures(paper, 2.5, 80_000.0)
@@ -43,8 +45,25 @@ def test_after_a_drop_the_saturation_aware_law_with_the_supervisor_leaves_the_re
     assert a.utilisation_drop_second >= 0.7 > p.utilisation_drop_second
     assert settling_time(aware, 2.5, reference="reference_slip") < 0.4
     assert settling_time(paper, 2.5) > 0.9
-    assert supervisor.trips >= 1 and a.utilisation_run >= 0.955 > p.utilisation_run
+    assert supervisor.trips >= 1 and a.utilisation_run >= 0.958 > p.utilisation_run
+    assert a.utilisation_drop_second >= 0.725
     assert np.min(aware["slip"][aware["t_s"] > 2.5]) > -0.05  # no overshoot into braking slip
+
+
+def test_the_landing_prediction_lifts_the_run_on_the_kept_drop():
+    """mu_max 0.34 -> 0.20 (s_max kept) at 2.5 s, dry at 3.5 s: with the landing prediction the glide
+    releases the cut only once a full torque from now would end the wheel's fall near the recovery
+    reference, the wheel no longer crashes through the peak to a slip near 0 with its torque still
+    near the bottom, and the run uses >= 96 % of the adhesion (the target; 96.1 %), the drop second
+    >= 78 % (78.6 %), saturated <= 30 % (28.8 %). Without it (landing_lag_s 0, the former glide at
+    the slip's turn): 95.8 %, 76.1 %, 31.0 %."""
+    aware, _ = _run("theorem3_cfb", LOSS / "drop_020_kept.yaml")
+    before, _ = _run("theorem3_cfb", LOSS / "drop_020_kept.yaml", {"supervisor.landing_lag_s": 0.0})
+    a = drop_figures(aware, 2.5, 80_000.0)
+    b = drop_figures(before, 2.5, 80_000.0)
+    assert a.utilisation_run >= 0.96 > b.utilisation_run
+    assert a.utilisation_drop_second >= 0.78 > b.utilisation_drop_second
+    assert a.saturated_drop_second <= 0.3 < b.saturated_drop_second
 
 
 @pytest.mark.parametrize("law", ["theorem3_cfb", "theorem6_cfb"])
@@ -105,7 +124,8 @@ def test_the_bang_bang_bound_is_below_every_law_and_the_fast_drive_configs_are_d
         fast = load_params_file(CONFIG / "fast_drive" / f"ep07_{name}.yaml")
         slow = load_params_file(CONFIG / f"ep07_{name}.yaml")
         assert fast["gains.tau0_s"] == 0.033
-        drive_matched = {"gains.tau0_s", "gains.filter_rate_margin", "supervisor.glide_rate_1_s"} if (
+        drive_matched = {"gains.tau0_s", "gains.filter_rate_margin", "supervisor.glide_rate_1_s",
+                         "supervisor.landing_lag_s"} if (
             name.endswith("_cfb")) else {"gains.tau0_s"}
         assert {k for k in fast if fast[k] != slow[k]} == drive_matched
 
@@ -144,11 +164,12 @@ def test_the_exact_model_oracle_row_is_the_reference_for_the_drop():
     """The non-realisable oracle (told the plant's state, rail and N(t); feedback-linearising, within
     the drive's limits) tracks the true peak: after the drop 0.34 -> 0.12 with s_max -> 0.06 it
     settles on it within 0.4 s, saturates < 25 % of the drop second and uses more of the adhesion
-    in it than the realisable law."""
+    in it than the realisable law with the glide at the slip's turn (landing_lag_s 0: 71.1 % vs the
+    oracle's 73.3 %; with the landing prediction the law is at 73.2 %, docs/adhesion_loss.md)."""
     from railslip_sim.evaluation.adhesion_loss import run_row, saturated_fraction, window_utilisation
 
     oracle, _ = run_row("exact_model_oracle", LOSS / "drop_012_moved.yaml", CONFIG)
-    law, _ = run_row("theorem3_cfb", LOSS / "drop_012_moved.yaml", CONFIG)
+    law, _ = _run("theorem3_cfb", LOSS / "drop_012_moved.yaml", {"supervisor.landing_lag_s": 0.0})
     after = oracle["t_s"] >= 3.0
     assert np.allclose(oracle["reference_slip"][(oracle["t_s"] > 2.6) & (oracle["t_s"] < 3.4)], 0.06)
     assert settling_time(oracle, 2.5, reference="reference_slip") < 0.4
@@ -159,12 +180,14 @@ def test_the_exact_model_oracle_row_is_the_reference_for_the_drop():
 
 def test_after_a_low_adhesion_patch_the_supervisor_is_back_before_the_rail_returns():
     """mu_max 0.15 with s_max 0.06 from 2.0 to 2.6 s: theorem3_cfb with the shipped supervisor
-    (recovery_fraction 0.55, rail_return_margin 0.02) settles on its reference within 0.45 s and
-    uses >= 72 % of the adhesion in the patch second (74.2 %; with recovery_fraction 0.5 it was
-    still holding when the patch ended: 0.64 s, 65.5 %), over the run above the exact-model oracle
-    (95.8 % vs 95.5 %)."""
-    from railslip_sim.evaluation.adhesion_loss import run_row, window_utilisation
+    (recovery_fraction 0.55, rail_return_margin 0.02, landing_lag_s 0.3) settles on its reference
+    within 0.45 s and uses >= 74.5 % of the adhesion in the patch second (74.8 %; without the landing
+    prediction 74.2 %; with recovery_fraction 0.5 it was still holding when the patch ended: 0.64 s,
+    65.5 %), over the run >= 95.9 %, above the exact-model oracle (95.9 % vs 95.5 %; 95.8 % without
+    the landing prediction), and saturates <= 52 % of the patch second (51.4 %; 59.3 % without)."""
+    from railslip_sim.evaluation.adhesion_loss import run_row, saturated_fraction, window_utilisation
 
     law, _ = run_row("theorem3_cfb", LOSS / "patch_return.yaml", CONFIG)
     assert settling_time(law, 2.0, reference="reference_slip") <= 0.45
-    assert window_utilisation(law, 2.0, 3.0) >= 0.72 and window_utilisation(law, 0.5) >= 0.955
+    assert window_utilisation(law, 2.0, 3.0) >= 0.745 and window_utilisation(law, 0.5) >= 0.959
+    assert saturated_fraction(law, 80_000.0, 2.0, 3.0) <= 0.52
