@@ -69,29 +69,68 @@ def dask_client(scheduler: str | None = None, workers: int | None = None) -> Ite
 
 
 def run_tasks(fn: Callable[[Any], Any], items: Sequence[Any], client,
-              progress: Callable[[int, int, TaskOutcome], None] | None = None) -> list[TaskOutcome]:
-    """``fn(item)`` for every item as one task each on ``client``; outcomes in the items' order.
+              progress: Callable[[int, int, TaskOutcome], None] | None = None,
+              batch_size: int | None = 1) -> list[TaskOutcome]:
+    """``fn(item)`` for every item on ``client``; outcomes in the items' order.
 
     ``fn`` must be importable by the workers (a module-level function). ``progress(done, total,
-    outcome)`` is called as each task finishes."""
+    outcome)`` is called as each item's outcome arrives. ``batch_size`` items go into one task
+    (``fn`` called on each in turn; an item that raises is its own failed outcome, the others in
+    its task are not touched; a task lost with its worker fails each of its items with the reason);
+    None: about eight tasks per worker (:func:`batch_size_for`). One item per task costs Dask's
+    per-task work (scheduler, client, transfers: milliseconds on a loaded 2-core machine) per item,
+    which is more than a compiled sweep case takes."""
     from distributed import as_completed
 
     if not items:
         return []
-    futures = client.map(fn, list(items), pure=False)
-    index = {future.key: i for i, future in enumerate(futures)}
-    outcomes: list[TaskOutcome | None] = [None] * len(futures)
-    for done, future in enumerate(as_completed(futures), 1):
-        i = index[future.key]
+    items = list(items)
+    size = batch_size_for(len(items), client) if batch_size is None else max(1, int(batch_size))
+    if size == 1:
+        futures = client.map(fn, items, pure=False)
+        batches = [[i] for i in range(len(items))]
+    else:
+        batches = [list(range(k, min(k + size, len(items)))) for k in range(0, len(items), size)]
+        futures = [client.submit(run_batch, fn, [items[i] for i in b], pure=False) for b in batches]
+    index = {future.key: j for j, future in enumerate(futures)}
+    outcomes: list[TaskOutcome | None] = [None] * len(items)
+    done = 0
+    for future in as_completed(futures):
+        members = batches[index[future.key]]
         if future.status == "finished":
-            outcomes[i] = TaskOutcome(i, future.result(), "")
+            result = future.result()
+            pairs = [(result, "")] if size == 1 else result
         else:
             exc = future.exception()
-            outcomes[i] = TaskOutcome(i, None, f"{type(exc).__name__}: {exc}")
+            pairs = [(None, f"{type(exc).__name__}: {exc}")] * len(members)
         future.release()
-        if progress is not None:
-            progress(done, len(futures), outcomes[i])
+        for i, (value, error) in zip(members, pairs):
+            outcomes[i] = TaskOutcome(i, value, error)
+            done += 1
+            if progress is not None:
+                progress(done, len(items), outcomes[i])
     return outcomes  # type: ignore[return-value]
+
+
+def run_batch(fn: Callable[[Any], Any], items: Sequence[Any]) -> list[tuple[Any, str]]:
+    """On a worker: ``fn(item)`` for each item, (value, "") or (None, "ExceptionType: message")."""
+    out = []
+    for item in items:
+        try:
+            out.append((fn(item), ""))
+        except Exception as exc:  # every failure is reported with its item, never raised past the others
+            out.append((None, f"{type(exc).__name__}: {exc}"))
+    return out
+
+
+def batch_size_for(n_items: int, client) -> int:
+    """Items per task for ``n_items`` on ``client``: about eight tasks per worker thread (the slowest
+    task decides the end, so not fewer), at least one item."""
+    try:
+        threads = sum(client.nthreads().values())
+    except Exception:  # a client without workers yet: assume one
+        threads = 1
+    return max(1, n_items // (8 * max(1, threads)))
 
 
 def progress_bar(label: str, is_failure: Callable[[TaskOutcome], bool] | None = None

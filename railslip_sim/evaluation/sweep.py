@@ -2,7 +2,7 @@
 """Sweeps: a grid and/or a Monte-Carlo study over scenario and gain parameters, times laws, on Dask.
 
     ros2 run railslip sweep config/sweeps/ep07_gain_and_adhesion.yaml [--out DIR]
-        [--scheduler tcp://HOST:8786 | --workers N] [--list] [--case K] [--no-plots]
+        [--scheduler tcp://HOST:8786 | --workers N] [--batch N] [--list] [--case K] [--no-plots]
 
 A sweep file (YAML) holds one ``sweep:`` mapping:
 
@@ -371,12 +371,14 @@ def plot(sweep: Sweep, rows: list[dict[str, Any]], folder: Path) -> list[Path]:
 
 
 # -- the whole sweep --------------------------------------------------------------------------------
-def run_sweep(sweep: Sweep, scheduler: str | None = None, workers: int | None = None, progress=None) -> list:
-    """Every case on the Dask engine; outcomes in case order (see engine.run_tasks)."""
+def run_sweep(sweep: Sweep, scheduler: str | None = None, workers: int | None = None, progress=None,
+              batch_size: int | None = None) -> list:
+    """Every case on the Dask engine; outcomes in case order (see engine.run_tasks; ``batch_size``
+    cases per task, None: about eight tasks per worker). The results do not depend on the batching."""
     from railslip_sim.evaluation.engine import dask_client, run_tasks
 
     with dask_client(scheduler, workers) as client:
-        return run_tasks(run_sweep_case, sweep.cases, client, progress)
+        return run_tasks(run_sweep_case, sweep.cases, client, progress, batch_size=batch_size)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -390,7 +392,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--list", action="store_true", help="print the cases and exit (runs nothing)")
     parser.add_argument("--case", type=int, default=None, help="re-run this case alone, here, and print its row")
     parser.add_argument("--no-plots", action="store_true")
+    parser.add_argument("--batch", type=int, default=None,
+                        help="cases per Dask task (default: about eight tasks per worker)")
     args = parser.parse_args(argv)
+    if args.batch is not None and args.batch < 1:
+        parser.error(f"--batch must be >= 1, got {args.batch}")
     try:
         sweep = load_sweep(args.sweep_file)
     except SweepError as exc:
@@ -422,7 +428,7 @@ def main(argv: list[str] | None = None) -> int:
     where = f"scheduler {args.scheduler}" if args.scheduler else \
         f"local Dask cluster of {args.workers or __import__('os').cpu_count()} worker processes"
     started = time.perf_counter()
-    outcomes = run_sweep(sweep, args.scheduler, args.workers, progress_bar(f"sweep {sweep.name}"))
+    outcomes = run_sweep(sweep, args.scheduler, args.workers, progress_bar(f"sweep {sweep.name}"), args.batch)
     wall = time.perf_counter() - started
     rows = result_rows(sweep, outcomes)
     write_csv(rows, out / "results.csv")

@@ -2,14 +2,16 @@
 """Sweep throughput: simulated seconds per wall second, aggregate, on the local Dask cluster, against
 the same cases run one after another in this process (the baseline, measured in the same run).
 
-    .venv/bin/python tests/bench/bench_sweep.py [--cases 1000] [--serial 10] [--workers N]
+    .venv/bin/python tests/bench/bench_sweep.py [--cases 1000] [--serial 10] [--workers N] [--batch N] [--unbatched]
 
 Cases: the Sec. 3 run (5 s, Theorem 3) with K on a grid and the torque lag, mass and noise seed
 drawn (Monte-Carlo), as ``config/sweeps/ep07_gain_and_adhesion.yaml`` does, with the shipped
 Theorem 3 pipeline (Kalman stage on): the compiled closed-loop kernel runs each case. The issue's
 target is >= 5 000 x real time aggregate for 1 000 such cases on this 2-core machine. The machine
 is shared: absolute figures are noisy; the ratio to the serial baseline is the engine's own figure,
-and the serial CPU figure what one core does.
+and the serial CPU figure what one core does. ``--batch``: cases per Dask task (default: the sweep's
+default, about eight tasks per worker); ``--unbatched`` also runs the same cases one per task on the
+same cluster, for the ratio.
 """
 
 from __future__ import annotations
@@ -48,6 +50,8 @@ def main() -> int:
     parser.add_argument("--cases", type=int, default=1000)
     parser.add_argument("--serial", type=int, default=10, help="cases run one by one for the baseline")
     parser.add_argument("--workers", type=int, default=None)
+    parser.add_argument("--batch", type=int, default=None, help="cases per task (default: about 8 tasks per worker)")
+    parser.add_argument("--unbatched", action="store_true", help="also one case per task, on the same cluster")
     args = parser.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
         loaded = S.load_sweep(sweep_file(args.cases, Path(tmp)))
@@ -62,8 +66,17 @@ def main() -> int:
         started = time.perf_counter()
         with dask_client(workers=args.workers) as client:
             t_start = time.perf_counter() - started
-            outcomes = run_tasks(S.run_sweep_case, sweep.cases, client)
-        t_dask = time.perf_counter() - started
+            client.run(S.run_sweep_case, cases[0])  # every worker imports and loads the compiled kernel first
+            t_warm = time.perf_counter() - started
+            outcomes = run_tasks(S.run_sweep_case, sweep.cases, client, batch_size=args.batch)
+            t_dask = time.perf_counter() - started
+            if args.unbatched:
+                t0 = time.perf_counter()
+                single = run_tasks(S.run_sweep_case, sweep.cases, client, batch_size=1)
+                t_single = time.perf_counter() - t0
+                assert [o.value["rms_slip_error"] if o.ok else o.error for o in single] == \
+                    [o.value["rms_slip_error"] if o.ok else o.error for o in outcomes]
+        batch = args.batch or max(1, len(sweep.cases) // (8 * (args.workers or os.cpu_count())))
     ok = [o.value for o in outcomes if o.ok]
     simulated = sum(r["simulated_s"] for r in ok)
     rate, rate_run = simulated / t_dask, simulated / (t_dask - t_start)
@@ -71,10 +84,14 @@ def main() -> int:
     print(f"load average {' '.join(f'{x:.1f}' for x in os.getloadavg())} ({os.cpu_count()} cores)")
     print(f"serial, in this process : {len(serial)} cases, {rate_serial:8.1f} x real time "
           f"({rate_cpu:.1f} x per CPU second)")
-    print(f"local Dask cluster ({workers}) : {len(cases)} cases ({len(cases) - len(ok)} failed) of 5 s in "
-          f"{t_dask:.1f} s, {t_start:.1f} s of it the cluster's start: {rate:8.1f} x real time aggregate = "
-          f"{rate / rate_serial:.2f} x the serial baseline; without the start {rate_run:.1f} x = "
-          f"{rate_run / rate_serial:.2f} x (target: >= 5000 x real time)")
+    print(f"local Dask cluster ({workers}), {batch} cases per task : {len(cases)} cases ({len(cases) - len(ok)} failed) "
+          f"of 5 s in {t_dask:.1f} s, {t_start:.1f} s of it the cluster's start and {t_warm - t_start:.1f} s the "
+          f"workers' first case: {rate:8.1f} x real time aggregate = {rate / rate_serial:.2f} x the serial baseline; "
+          f"without the start {rate_run:.1f} x = {rate_run / rate_serial:.2f} x; without start and first case "
+          f"{simulated / (t_dask - t_warm):.1f} x (target: >= 5000 x real time)")
+    if args.unbatched:
+        print(f"  the same cases one per task on the same cluster: {t_single:.1f} s, {simulated / t_single:.1f} x "
+              f"real time aggregate; batched / one per task: {t_single / (t_dask - t_warm):.2f} x faster")
     return 0
 
 

@@ -112,9 +112,11 @@ def test_local_cluster_runs_every_case_and_reports_the_failures(local_run, sweep
 
 
 def test_scheduler_and_two_workers_give_the_local_results(local_run, sweep_file, dask_cluster, tmp_path):
+    """Also batched: five cases per task (the local run has one per task), so tasks that hold failing
+    and passing cases give each case its own row."""
     _, local_out = local_run
     out = tmp_path / "distributed"
-    code = S.main([str(sweep_file), "--out", str(out), "--scheduler", dask_cluster, "--no-plots"])
+    code = S.main([str(sweep_file), "--out", str(out), "--scheduler", dask_cluster, "--no-plots", "--batch", "5"])
     assert code == 1
     assert rows(out / "results.csv") == rows(local_out / "results.csv")
 
