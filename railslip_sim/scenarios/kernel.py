@@ -642,10 +642,11 @@ def closed_loop(k0, k1, block, ps, pv, base, friction, resistance, rc_t, rc_mu, 
     x = ps[:4]  # the plant state, a view
     decay = math.exp(-(lp[L_BETA] if loop == 3 else lp[L_BD]) * dt)
     adaptive = law_kind == 1
+    curve = int(ps[P_CURVE])  # the curve pv holds (set only when it changes: setting it every step cost 0.2 us)
+    _set_curve(pv, base, rc_mu, rc_smax, rc_kappa, curve)
     for k in range(k0, k1):
         t = ps[P_T]
-        # plant.measure(): the acceleration with the command and curve of the last period
-        _set_curve(pv, base, rc_mu, rc_smax, rc_kappa, int(ps[P_CURVE]))
+        # plant.measure(): the acceleration with the command and curve of the last period (pv holds it)
         _ep07_rhs(t, x, ps[P_CMD], pv, friction, resistance, rhs_out)
         omega_m, v_m, accel_m = _measure(rng, rng2, sp, ss, dl_t, dl_v, t, x[0], x[1], rhs_out[1])
         torque_m = x[2]
@@ -654,7 +655,10 @@ def closed_loop(k0, k1, block, ps, pv, base, friction, resistance, rc_t, rc_mu, 
         sreg = pv[E_SREG]
         den = v if abs(v) >= sreg else math.copysign(sreg, v)
         s_true = (omega * pv[E_R] - v) / den
-        _set_curve(pv, base, rc_mu, rc_smax, rc_kappa, _curve_index(rc_t, t))
+        idx = _curve_index(rc_t, t) if rc_t.shape[0] > 0 else -1  # the curve at t: truth and this period's step
+        if idx != curve:
+            _set_curve(pv, base, rc_mu, rc_smax, rc_kappa, idx)
+            curve = idx
         factor = (7.5 / (3.6 * abs(v) + 44.0) + 0.161) / _CK_AT_REST if pv[E_CK] != 0.0 else 1.0
         mu = _mu59(pv[E_MU], pv[E_SMAX], pv[E_KAPPA], s_true) * factor
         normal = pv[E_N0] * (1.0 + pv[E_OSC] * math.sin(2.0 * math.pi * pv[E_FN] * t))
@@ -669,11 +673,9 @@ def closed_loop(k0, k1, block, ps, pv, base, friction, resistance, rc_t, rc_mu, 
         if not math.isfinite(t_z):
             return k, 1
         ps[P_CMD] = t_z
-        idx = _curve_index(rc_t, t)
         ps[P_CURVE] = idx
         if pv[E_LAG] == 0.0:
             x[2] = pv[E_GAIN] * t_z
-        _set_curve(pv, base, rc_mu, rc_smax, rc_kappa, idx)
         ep07_rk4_into(t, x, t_z, h, n_sub, pv, friction, resistance, work)
         ps[P_T] = t + dt
     return k1, 0
