@@ -32,6 +32,7 @@ from __future__ import annotations
 import math
 
 from railslip_control.laws.settings import Gains, Limits
+from railslip_control.laws.torque_loops import CommandFilter, SecondOrderCommandFilter
 from railslip_control.models.nominal_models import NominalModel, slip
 
 LOCK_LOOKAHEAD_S = 0.05  # braking safety: how far ahead the wheel speed is predicted [s]
@@ -290,6 +291,8 @@ class AdaptiveSlipController(SlipLaw):
         super().__init__(model, gains, limits)
 
     def _make_loop(self, gains: Gains):
+        if self.loop_cls is CommandFilter and gains.command_filter_pair_rad_s > 0.0:  # beyond the paper
+            return SecondOrderCommandFilter(gains)
         return self.loop_cls(gains)
 
     @property

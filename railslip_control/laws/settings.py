@@ -64,6 +64,12 @@ class Gains:
         issue 13; 0, the default, is the law as written): bounds the command's high-frequency
         content, where the torque loop's inversion of the lag amplifies measurement noise and the
         drive cannot follow. See AdaptiveSlipController._shape.
+    command_filter_pair_rad_s : float
+        w [rad/s] (beyond the paper, issue 13; 0, the default, is the first-order filter (34) at
+        beta): Theorems 3 and 6 use a critically damped second-order command filter with both poles
+        at w, whose rate dz/dt is a filter state (torque_loops.SecondOrderCommandFilter).
+    command_filter_damping : float
+        zeta [-] of that filter, in (0, 1].
     k_reference_speed_m_s : float
         v_K [m/s] (beyond the paper, issue 13; 0, the default, is K as written): below v_K the
         outer loop uses K (v_K/|v|)^2, at most 4 K. The open-loop slip dynamics past the peak have a
@@ -98,6 +104,8 @@ class Gains:
     velocity_filter_hz: float = 0.0
     filter_rate_margin: float = 0.7
     command_lowpass_hz: float = 0.0
+    command_filter_pair_rad_s: float = 0.0
+    command_filter_damping: float = 1.0
     k_reference_speed_m_s: float = 0.0
     harmonic_hz: float = 0.0
     gamma_harmonic: float = 1.0
@@ -113,10 +121,12 @@ class Gains:
         check_positive(
             self,
             ("k", "k_t", "k_ft", "gamma", "upsilon", "beta", "derivative_filter_rad_s",
-             "torque_error_scale_nm", "tau0_s", "gamma0", "filter_rate_margin"),
+             "torque_error_scale_nm", "tau0_s", "gamma0", "filter_rate_margin", "command_filter_damping"),
         )
+        if self.command_filter_damping > 1.0:
+            raise ValueError(f"Gains.command_filter_damping must be in (0, 1], got {self.command_filter_damping}")
         check_positive(self, ("sigma", "adaptation_reference_speed_m_s", "velocity_filter_hz", "command_lowpass_hz",
-                              "harmonic_hz", "gamma_harmonic", "k_reference_speed_m_s"),
+                              "command_filter_pair_rad_s", "harmonic_hz", "gamma_harmonic", "k_reference_speed_m_s"),
                        allow_zero=True)
 
     @property

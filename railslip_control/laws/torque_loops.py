@@ -172,6 +172,66 @@ class CommandFilter(TorqueInput):
         return self.filter.y
 
 
+class SecondOrderCommandFilter(CommandFilter):
+    """The command filter (34) of second order (beyond the paper, issue 13): Theorems 3 and 6 with
+    ``gains.command_filter_pair_rad_s`` = w > 0 and damping ``gains.command_filter_damping`` = zeta
+    in place of beta::
+
+        d^2 z/dt^2 = -2 zeta w dz/dt - w^2 (z - T_Nd),  z(0) = T_Nd(0), dz/dt(0) = 0
+        e_FT  = T_N - z
+        xi_FT = [-dz/dt, -p_1 (z + e_FT)]                          (36) with beta (z - T_Nd) = -dz/dt
+        T_z, da/dt as (37)/(55), (39)/(56)
+
+    With the paper's first-order filter, dz/dt = beta (T_Nd - z) passes T_Nd's sample-to-sample
+    noise to the command with gain tau_0 beta (flat above beta); here dz/dt is a state of the filter
+    and its gain from T_Nd falls as w^2/omega above w, at a phase lag of ~2 zeta omega/w well below
+    w (first order: ~omega/beta). Assumes the noise in T_Nd (from the measured slip) sits above the
+    loop's crossover. Discretised exactly for T_Nd held over the sample (the 2 x 2 transition
+    matrix of (e = z - T_Nd, dz/dt), computed once per dt). A live retune keeps z and restarts
+    dz/dt at 0.
+    """
+
+    name = "second_order_command_filter"
+
+    def __init__(self, gains: Gains) -> None:
+        super().__init__(gains)
+        self.rate = 0.0  # dz/dt [N m/s]
+        self._dt_s = -1.0
+        self._phi = (1.0, 0.0, 0.0, 1.0)
+
+    def reset(self, t_nd: float) -> None:
+        self.filter.reset(t_nd)
+        self.rate = 0.0
+
+    def command(self, t_nd: float, torque_nm: float, alpha: float, a: list[float]):
+        z = self.filter.y
+        e_ft = torque_nm - z
+        xi_ft = (-self.rate, -self.p1 * torque_nm)
+        t_z = (-(a[0] * xi_ft[0] + a[1] * xi_ft[1]) - self.gains.k_ft * e_ft + alpha) / self.p2
+        return t_z, e_ft, xi_ft
+
+    @staticmethod
+    def transition(w: float, zeta: float, h: float) -> tuple[float, float, float, float]:
+        """exp(A h) for A = [[0, 1], [-w^2, -2 zeta w]], 0 < zeta <= 1, as (phi11, phi12, phi21, phi22)."""
+        decay = math.exp(-zeta * w * h)
+        if zeta >= 1.0:
+            return ((1.0 + w * h) * decay, h * decay, -w * w * h * decay, (1.0 - w * h) * decay)
+        wd = w * math.sqrt(1.0 - zeta * zeta)
+        c, sn = math.cos(wd * h), math.sin(wd * h)
+        return ((c + zeta * w / wd * sn) * decay, sn / wd * decay, -w * w / wd * sn * decay,
+                (c - zeta * w / wd * sn) * decay)
+
+    def advance(self, t_nd: float, dt_s: float) -> None:
+        if dt_s != self._dt_s:
+            self._dt_s = dt_s
+            self._phi = self.transition(self.gains.command_filter_pair_rad_s, self.gains.command_filter_damping, dt_s)
+        p11, p12, p21, p22 = self._phi
+        e = self.filter.y - t_nd
+        r = self.rate
+        self.filter.y = t_nd + p11 * e + p12 * r
+        self.rate = p21 * e + p22 * r
+
+
 class BoundedCommandFilter(CommandFilter):
     """The command filter (34) bounded to what the drive can deliver (beyond the paper, issue 14).
 

@@ -96,6 +96,11 @@ CONTROLLER_PARAMETERS: tuple[ParamSpec, ...] = (
     _p("gains.command_lowpass_hz", _G.command_lowpass_hz, "Hz",
        "low-pass on the unclipped command, bounding what the drive cannot follow (0: off, the paper)",
        lo=0.0, hi=1e4),
+    _p("gains.command_filter_pair_rad_s", _G.command_filter_pair_rad_s, "rad/s",
+       "Theorems 3, 6: a critically damped second-order command filter with both poles here, its rate a "
+       "state (0: the paper's first-order filter (34) at gains.beta)", lo=0.0, hi=1e6),
+    _p("gains.command_filter_damping", _G.command_filter_damping, "-",
+       "damping zeta of that second-order command filter", lo=0.0, lo_open=True, hi=1.0),
     _p("gains.k_reference_speed_m_s", _G.k_reference_speed_m_s, "m/s",
        "v_K: below it the outer loop uses K (v_K/|v|)^2, at most 4 K (0: K as written)", lo=0.0, hi=100.0),
     _p("gains.harmonic_hz", _G.harmonic_hz, "Hz",
@@ -422,7 +427,8 @@ def build_settings(values: dict[str, Any]) -> tuple[NominalModel, Gains, Limits]
     gains = Gains(**{name: v[f"gains.{name}"] for name in (
         "k", "k_t", "k_ft", "gamma", "upsilon", "sigma", "beta", "derivative_filter_rad_s",
         "torque_error_scale_nm", "adaptation_reference_speed_m_s", "velocity_filter_hz", "filter_rate_margin",
-        "command_lowpass_hz", "k_reference_speed_m_s", "harmonic_hz", "gamma_harmonic", "harmonic_phase_lead_rad", "tau0_s", "gamma0")})
+        "command_lowpass_hz", "command_filter_pair_rad_s", "command_filter_damping", "k_reference_speed_m_s",
+        "harmonic_hz", "gamma_harmonic", "harmonic_phase_lead_rad", "tau0_s", "gamma0")})
     limits = Limits(**{name: float(v[f"limits.{name}"]) for name in (
         "torque_max_nm", "v_min_m_s", "v_max_m_s", "guard_torque_nm", "torque_ramp_nm_s", "handover_speed_m_s",
         "holding_torque_nm", "lock_slip")})

@@ -762,9 +762,11 @@ def coverage(plant, law, estimator=None, supervisor=None) -> str | None:
         name = getattr(law, "name", type(law).__name__)
         return f"law {name} (the kernel has Theorems 1-6, the torque-input variants and pi_slip)"
     gains = getattr(law, "gains", None)
-    if any(getattr(gains, name, 0.0) > 0.0 for name in ("harmonic_hz", "command_lowpass_hz", "k_reference_speed_m_s")):
-        return ("c_mu's harmonic, the command low-pass or the speed-scheduled K is on "
-                "(gains.harmonic_hz, gains.command_lowpass_hz, gains.k_reference_speed_m_s)")
+    if any(getattr(gains, name, 0.0) > 0.0 for name in ("harmonic_hz", "command_lowpass_hz", "k_reference_speed_m_s",
+                                                        "command_filter_pair_rad_s")):
+        return ("c_mu's harmonic, the command low-pass, the speed-scheduled K or the second-order command filter is on "
+                "(gains.harmonic_hz, gains.command_lowpass_hz, gains.k_reference_speed_m_s, "
+                "gains.command_filter_pair_rad_s)")
     if type(law.model.adhesion) is not AdhesionCurve59:
         return f"the law's adhesion model is {type(law.model.adhesion).__name__}, not eq. (59)"
     if law.command_window is not None:
@@ -786,7 +788,8 @@ def coverage(plant, law, estimator=None, supervisor=None) -> str | None:
 _KNOWN_FIELDS = {
     "Gains": ("k", "k_t", "k_ft", "gamma", "upsilon", "sigma", "beta", "derivative_filter_rad_s",
               "torque_error_scale_nm", "adaptation_reference_speed_m_s", "velocity_filter_hz", "filter_rate_margin",
-              "command_lowpass_hz", "k_reference_speed_m_s", "harmonic_hz", "gamma_harmonic",
+              "command_lowpass_hz", "command_filter_pair_rad_s", "command_filter_damping", "k_reference_speed_m_s",
+              "harmonic_hz", "gamma_harmonic",
               "harmonic_phase_lead_rad", "tau0_s", "gamma0"),
     "PIGains": ("kp_nm", "ki_nm_s", "feedforward_nm"),
     "Limits": ("torque_max_nm", "v_min_m_s", "v_max_m_s", "guard_torque_nm", "torque_ramp_nm_s",

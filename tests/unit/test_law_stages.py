@@ -95,7 +95,8 @@ def test_command_lowpass_restarts_after_a_guard_and_never_exceeds_the_limit():
     assert not math.isfinite(law._command_lp)
 
 
-@pytest.mark.parametrize("stage", [{"harmonic_hz": 2.0}, {"command_lowpass_hz": 30.0}, {"k_reference_speed_m_s": 10.0}])
+@pytest.mark.parametrize("stage", [{"harmonic_hz": 2.0}, {"command_lowpass_hz": 30.0}, {"k_reference_speed_m_s": 10.0},
+                                   {"command_filter_pair_rad_s": 800.0}])
 def test_the_compiled_kernel_leaves_a_law_with_a_stage_on_to_the_readable_loop(stage):
     """The kernel (railslip_sim.scenarios.kernel) has the paper's laws without these stages: a run
     with one on must take the readable loop, or the stage would silently be skipped."""
@@ -119,3 +120,30 @@ def test_speed_scheduled_k_is_k_times_v_k_over_v_squared_at_most_four_times(v, f
     scheduled.step(omega, v, 40_000.0, 0.1, DT)
     paper.step(omega, v, 40_000.0, 0.1, DT)
     assert scheduled.t_nd == pytest.approx(paper.t_nd, rel=1e-12)
+
+
+@pytest.mark.parametrize("zeta", [0.5, 1.0])
+def test_second_order_command_filter_steps_by_the_exact_transition_matrix(zeta):
+    """Gains.command_filter_pair_rad_s = w: (z - T_Nd, dz/dt) advance by exp(A dt), A = [[0, 1],
+    [-w^2, -2 zeta w]] (checked against scipy's expm), and xi_FT's first entry is -dz/dt."""
+    import numpy as np
+    from scipy.linalg import expm
+
+    from railslip_control.laws.torque_loops import SecondOrderCommandFilter
+
+    w, h = 800.0, 1e-3
+    law = Theorem3(MODEL, Gains(command_filter_pair_rad_s=w, command_filter_damping=zeta), LIMITS)
+    assert type(law.loop) is SecondOrderCommandFilter
+    phi = np.array(SecondOrderCommandFilter.transition(w, zeta, h)).reshape(2, 2)
+    assert np.allclose(phi, expm(np.array([[0.0, 1.0], [-w * w, -2.0 * zeta * w]]) * h), rtol=1e-12, atol=1e-12)
+    loop = law.loop
+    loop.reset(1000.0)
+    loop.advance(2000.0, h)  # T_Nd steps by 1 kN m: e = -1000, r = 0
+    e, r = phi @ np.array([-1000.0, 0.0])
+    assert math.isclose(loop.filter.y, 2000.0 + e, rel_tol=1e-12) and math.isclose(loop.rate, r, rel_tol=1e-12)
+    _, _, xi_ft = loop.command(2000.0, 1500.0, 0.0, [1.0, 1.0])
+    assert xi_ft[0] == -loop.rate
+    # off (w = 0, the default): the paper's first-order filter (34)
+    assert type(Theorem3(MODEL, Gains(command_filter_damping=zeta), LIMITS).loop).__name__ == "CommandFilter"
+    with pytest.raises(ValueError):
+        Gains(command_filter_pair_rad_s=w, command_filter_damping=1.5)
