@@ -48,6 +48,9 @@ if compiled.AVAILABLE:
     import numba
 
     _njit = numba.njit(cache=True, nogil=True)
+    # small functions on every step's path inlined by numba itself (a call between compiled functions
+    # costs ~10-30 ns here); the large ones stay calls, so that the compile time stays short
+    _njit_inline = numba.njit(cache=True, nogil=True, inline="always")
     # numba's cache checks only the cached function's own file; the kernel inlines the plant's compiled
     # functions, so its cache lives in a folder named after both sources (a change to either recompiles)
     _STAMP = hashlib.sha1(b"".join(Path(f).read_bytes() for f in (__file__, compiled.__file__))).hexdigest()[:16]
@@ -56,6 +59,8 @@ if compiled.AVAILABLE:
 else:  # pragma: no cover - without numba nothing here is called (coverage says no)
     def _njit(func):
         return func
+
+    _njit_inline = _njit
 
 from railslip_sim.plants.compiled import (  # noqa: E402
     E_CK, E_FN, E_GAIN, E_KAPPA, E_LAG, E_MU, E_N0, E_OSC, E_R, E_SMAX, E_SREG,
@@ -86,7 +91,7 @@ _TRACK, _SAT, _BELOW, _ABOVE, _INVALID = 0.0, 1.0, 2.0, 3.0, 4.0
 P_T, P_CMD, P_CURVE = 4, 5, 6
 
 
-@_njit
+@_njit_inline
 def _res0(c, a, b, v):
     """NominalModel.resistance_force0 with c = c_F0, a = a_F0, b = b_F0."""
     drag = v * (a + b * abs(v))
@@ -209,7 +214,7 @@ def _est_start(ep, es, omega, v, torque_nm):
     es[X_RESETS] += 1.0
 
 
-@_njit
+@_njit_inline
 def _est_predict(ep, es, torque_nm, h):
     r, j, mass = ep[Q_R], ep[Q_J], ep[Q_M]
     t_in = 0.5 * (torque_nm + es[X_TPREV]) if math.isfinite(es[X_TPREV]) else torque_nm
@@ -235,7 +240,7 @@ def _est_predict(ep, es, torque_nm, h):
     es[X_P33] = p33 + ep[Q_FD] ** 2 * h
 
 
-@_njit
+@_njit_inline
 def _est_update(ep, es, channel, innovation, h1, h2, h3, r_var):
     p11, p12, p13, p22, p23, p33 = es[X_P11], es[X_P12], es[X_P13], es[X_P22], es[X_P23], es[X_P33]
     ph1 = p11 * h1 + p12 * h2 + p13 * h3
@@ -261,7 +266,7 @@ def _est_update(ep, es, channel, innovation, h1, h2, h3, r_var):
     es[X_P33] = p33 - k3 * ph3
 
 
-@_njit
+@_njit_inline
 def _est_correct(ep, es, omega, v_meas, accel):
     mass = ep[Q_M]
     _est_update(ep, es, 0, omega - es[X_W], 1.0, 0.0, 0.0, ep[Q_RW] ** 2)
@@ -277,7 +282,7 @@ def _est_correct(ep, es, omega, v_meas, accel):
         _est_update(ep, es, 2, accel - predicted, 0.0, d, 1.0 / mass, ep[Q_RA] ** 2)
 
 
-@_njit
+@_njit_inline
 def _est_healthy(ep, es):
     for i in (X_W, X_VV, X_F, X_P11, X_P12, X_P13, X_P22, X_P23, X_P33):
         if not math.isfinite(es[i]):
@@ -285,7 +290,7 @@ def _est_healthy(ep, es):
     return es[X_P11] > 0.0 and es[X_P22] > 0.0 and es[X_P33] > 0.0 and abs(es[X_VV]) > 0.5 * ep[Q_VMIN]
 
 
-@_njit
+@_njit_inline
 def _est_outputs(ep, es, torque_nm):
     r = ep[Q_R]
     w, v, f = es[X_W], es[X_VV], es[X_F]
@@ -374,7 +379,7 @@ def _restart(adaptive, lp, ls, s_d, dt_s):
     return _ramp(lp, ls, _INVALID, s_d, dt_s)
 
 
-@_njit
+@_njit_inline
 def _taper(lp, ls, t_z, v_m_s, s_d):
     speed = abs(v_m_s)
     if s_d >= 0.0 or lp[L_HANDOVER] <= lp[L_VMIN] or speed >= lp[L_HANDOVER]:
@@ -387,7 +392,7 @@ def _taper(lp, ls, t_z, v_m_s, s_d):
     return min(max(t_z, -cap), cap)
 
 
-@_njit
+@_njit_inline
 def _brake_safety(lp, ls, t_z, omega, v, torque_nm, s_d):
     finite = math.isfinite(omega) and math.isfinite(v)
     rate = ls[S_ORATE]
@@ -416,7 +421,7 @@ def _brake_safety(lp, ls, t_z, omega, v, torque_nm, s_d):
     return t_z
 
 
-@_njit
+@_njit_inline
 def _track_adaptive(tracking, loop, lp, ls, omega, v, torque_nm, s_d, dt_s, accel, s_d_rate, sample):
     """AdaptiveSlipController._track: the raw command; (v_f, e, e_t, xi_a0, xi_a1, has_xi_a) in sample."""
     hz = lp[L_VFHZ]
@@ -479,7 +484,7 @@ def _track_adaptive(tracking, loop, lp, ls, omega, v, torque_nm, s_d, dt_s, acce
     return t_z
 
 
-@_njit
+@_njit_inline
 def _adapt_adaptive(tracking, loop, lp, ls, saturated, dt_s, sample, decay):
     """AdaptiveSlipController._adapt (steps 4-6); False where the readable one raises OverflowError."""
     v, e, e_t, xa0, xa1, has_xi_a = sample[0], sample[1], sample[2], sample[3], sample[4], sample[5]
@@ -588,7 +593,7 @@ def _set_curve(pv, base, rc_mu, rc_smax, rc_kappa, idx):
         pv[E_MU], pv[E_SMAX], pv[E_KAPPA] = rc_mu[idx], rc_smax[idx], rc_kappa[idx]
 
 
-@_njit
+@_njit_inline
 def _profile(prof_t, prof_s, t):
     """SlipProfile.__call__: (s_d, ds_d/dt) at t."""
     if t <= prof_t[0]:
