@@ -334,7 +334,8 @@ class OscillatorAxleEstimator(AxleEstimator):
     are estimated. A force that follows the oscillation needs a smaller random walk on F_0 than
     :class:`AxleEstimator` needs on F, so omega is filtered more. Everything else (readings, delay,
     acceleration, gate, resets, outputs with F = F_0 + F_c) as in :class:`AxleEstimator`. The
-    covariance is a full 5 x 5 list, propagated with the sparse Phi written out.
+    covariance is symmetric: its 15 upper-triangle entries are kept (``cov`` gives the 5 x 5) and
+    propagated with the sparse Phi written out.
     """
 
     def _start(self, omega: float, v: float, torque_nm: float) -> None:
@@ -344,7 +345,8 @@ class OscillatorAxleEstimator(AxleEstimator):
         osc = (0.1 * self.force_prior_n) ** 2
         diag = (st.wheel_speed_noise_rad_s ** 2 + (st.wheel_speed_noise_relative * omega) ** 2,
                 st.velocity_noise_m_s ** 2 + (st.velocity_noise_relative * v) ** 2, self.force_prior_n ** 2, osc, osc)
-        self.cov = [[diag[i] if i == k else 0.0 for k in range(5)] for i in range(5)]
+        # upper triangle, row by row: p00 p01 p02 p03 p04 p11 p12 p13 p14 p22 p23 p24 p33 p34 p44
+        self._p = (diag[0], 0.0, 0.0, 0.0, 0.0, diag[1], 0.0, 0.0, 0.0, diag[2], 0.0, 0.0, diag[3], 0.0, diag[4])
         w_n = 2.0 * math.pi * st.oscillation_hz
         self._rotation_dt = -1.0
         self._w_n = w_n
@@ -357,10 +359,17 @@ class OscillatorAxleEstimator(AxleEstimator):
         self.resets += 1
 
     def _healthy(self) -> bool:
-        x, p = self.x, self.cov
+        x, p = self.x, self._p
         # a NaN or inf anywhere makes the sum non-finite (a finite sum that overflows only restarts it)
-        return (math.isfinite(sum(x)) and math.isfinite(sum(map(sum, p)))
-                and p[0][0] > 0.0 and p[1][1] > 0.0 and p[2][2] > 0.0 and abs(x[1]) > 0.5 * self.limits.v_min_m_s)
+        return (math.isfinite(sum(x)) and math.isfinite(sum(p))
+                and p[0] > 0.0 and p[5] > 0.0 and p[9] > 0.0 and abs(x[1]) > 0.5 * self.limits.v_min_m_s)
+
+    @property
+    def cov(self) -> list[list[float]]:
+        """The covariance as a 5 x 5 list (from the 15 kept entries)."""
+        p00, p01, p02, p03, p04, p11, p12, p13, p14, p22, p23, p24, p33, p34, p44 = self._p
+        return [[p00, p01, p02, p03, p04], [p01, p11, p12, p13, p14], [p02, p12, p22, p23, p24],
+                [p03, p13, p23, p33, p34], [p04, p14, p24, p34, p44]]
 
     def _predict(self, torque_nm: float, h: float) -> None:
         m, st = self.model, self.settings
@@ -379,41 +388,46 @@ class OscillatorAxleEstimator(AxleEstimator):
         f13 = -h * r / j
         f22 = 1.0 - h * (m.resistance_linear_n_s_m + 2.0 * m.resistance_quadratic_n_s2_m2 * abs(v)) / mass
         f23 = h / mass
-        p0, p1, p2, p3, p4 = self.cov
-        p23 = [x + y for x, y in zip(p2, p3)]
-        a = ([f11 * x + f13 * y for x, y in zip(p0, p23)],  # Phi P, row by row
-             [f22 * x + f23 * y for x, y in zip(p1, p23)],
-             p2,
-             [c * x - sn * y for x, y in zip(p3, p4)],
-             [sn * x + c * y for x, y in zip(p3, p4)])
         q_w = h * st.torque_noise_nm / j
         drift = st.adhesion_force_drift_n * self.drift_boost
-        q = (q_w * q_w, st.velocity_drift_m_s ** 2 * h, drift * drift * h,
-             st.oscillation_drift_n ** 2 * h, st.oscillation_drift_n ** 2 * h)
-        cov = []
-        for i, row in enumerate(a):  # (Phi P) Phi^T, column by column of Phi^T
-            r0, r1, r2, r3, r4 = row
-            new = [f11 * r0 + f13 * (r2 + r3), f22 * r1 + f23 * (r2 + r3), r2, c * r3 - sn * r4, sn * r3 + c * r4]
-            new[i] += q[i]
-            cov.append(new)
-        self.cov = cov
+        q_osc = st.oscillation_drift_n ** 2 * h
+        p00, p01, p02, p03, p04, p11, p12, p13, p14, p22, p23, p24, p33, p34, p44 = self._p
+        # B = P Phi^T (the entries Phi B needs), then the upper triangle of Phi B + Q
+        s0, s1, s2, s3 = p02 + p03, p12 + p13, p22 + p23, p23 + p33
+        b00, b01, b03, b04 = f11 * p00 + f13 * s0, f22 * p01 + f23 * s0, c * p03 - sn * p04, sn * p03 + c * p04
+        b11, b13, b14 = f22 * p11 + f23 * s1, c * p13 - sn * p14, sn * p13 + c * p14
+        b20, b21, b23, b24 = f11 * p02 + f13 * s2, f22 * p12 + f23 * s2, c * p23 - sn * p24, sn * p23 + c * p24
+        b30, b31, b33, b34 = f11 * p03 + f13 * s3, f22 * p13 + f23 * s3, c * p33 - sn * p34, sn * p33 + c * p34
+        b43, b44 = c * p34 - sn * p44, sn * p34 + c * p44
+        self._p = (f11 * b00 + f13 * (b20 + b30) + q_w * q_w, f11 * b01 + f13 * (b21 + b31),
+                   f11 * p02 + f13 * (p22 + p23), f11 * b03 + f13 * (b23 + b33), f11 * b04 + f13 * (b24 + b34),
+                   f22 * b11 + f23 * (b21 + b31) + st.velocity_drift_m_s ** 2 * h, f22 * p12 + f23 * (p22 + p23),
+                   f22 * b13 + f23 * (b23 + b33), f22 * b14 + f23 * (b24 + b34),
+                   p22 + drift * drift * h, b23, b24,
+                   c * b33 - sn * b43 + q_osc, c * b34 - sn * b44, sn * b34 + c * b44 + q_osc)
 
     def _update_row(self, channel: int, innovation: float, row, r_var: float) -> None:
         """Scalar measurement update with row H (5 entries, or an int i for the unit row e_i) and
-        noise variance r_var."""
-        p = self.cov
+        noise variance r_var: P <- P - (P H^T)(P H^T)^T / s on the 15 kept entries."""
+        p00, p01, p02, p03, p04, p11, p12, p13, p14, p22, p23, p24, p33, p34, p44 = self._p
+        rows = ((p00, p01, p02, p03, p04), (p01, p11, p12, p13, p14), (p02, p12, p22, p23, p24),
+                (p03, p13, p23, p33, p34), (p04, p14, p24, p34, p44))
         if isinstance(row, int):  # H = the unit row e_row: P H is a column of P
-            ph = [p[i][row] for i in range(5)]
+            h0, h1, h2, h3, h4 = ph = rows[row]
             s = ph[row] + r_var
         else:
-            ph = [p[i][0] * row[0] + p[i][1] * row[1] + p[i][2] * row[2] + p[i][3] * row[3] + p[i][4] * row[4]
-                  for i in range(5)]
-            s = row[0] * ph[0] + row[1] * ph[1] + row[2] * ph[2] + row[3] * ph[3] + row[4] * ph[4] + r_var
+            ph = tuple(q[0] * row[0] + q[1] * row[1] + q[2] * row[2] + q[3] * row[3] + q[4] * row[4] for q in rows)
+            h0, h1, h2, h3, h4 = ph
+            s = row[0] * h0 + row[1] * h1 + row[2] * h2 + row[3] * h3 + row[4] * h4 + r_var
         if self._gated(channel, innovation, s):
             return
-        k = [x / s for x in ph]
-        self.x = [x + ki * innovation for x, ki in zip(self.x, k)]
-        self.cov = [[pi - ki * phc for pi, phc in zip(p_row, ph)] for p_row, ki in zip(p, k)]
+        g = innovation / s
+        x = self.x
+        self.x = [x[0] + g * h0, x[1] + g * h1, x[2] + g * h2, x[3] + g * h3, x[4] + g * h4]
+        k0, k1, k2, k3, k4 = h0 / s, h1 / s, h2 / s, h3 / s, h4 / s
+        self._p = (p00 - k0 * h0, p01 - k0 * h1, p02 - k0 * h2, p03 - k0 * h3, p04 - k0 * h4,
+                   p11 - k1 * h1, p12 - k1 * h2, p13 - k1 * h3, p14 - k1 * h4,
+                   p22 - k2 * h2, p23 - k2 * h3, p24 - k2 * h4, p33 - k3 * h3, p34 - k3 * h4, p44 - k4 * h4)
 
     def _correct(self, omega: float, v_meas: float, accel: float) -> None:
         m, st = self.model, self.settings
@@ -423,7 +437,7 @@ class OscillatorAxleEstimator(AxleEstimator):
         r_v = st.velocity_noise_m_s ** 2 + (st.velocity_noise_relative * x[1]) ** 2
         innovation = omega - x[0]
         if st.innovation_window_s > 0.0:  # the drift boost (EstimatorSettings.innovation_window_s)
-            ratio = innovation * innovation / (self.cov[0][0] + r_w)
+            ratio = innovation * innovation / (self._p[0] + r_w)
             rho = self.innovation_ratio + min(1.0, self._dt_s / st.innovation_window_s) * (ratio - self.innovation_ratio)
             self.innovation_ratio = rho
             self.drift_boost = min(st.drift_boost_max, max(1.0, rho))
