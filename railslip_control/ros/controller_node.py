@@ -92,6 +92,7 @@ class ControllerNode(LifecycleNode):
         self._subscriptions_in: list = []
         self._resolved: dict[str, str] = {}
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self._clock_handle = self.get_clock().handle  # the node clock (ROS time; sim time follows use_sim_time)
         try:
             applied = apply_scheduling(int(self.values["realtime.sched_fifo_priority"]), int(self.values["realtime.cpu"]))
         except SchedulingError as exc:
@@ -125,7 +126,9 @@ class ControllerNode(LifecycleNode):
     def clock_ns(self) -> int | None:
         """The node's ROS time [ns] (sim time under use_sim_time), None while a sim clock has not
         started (no /clock yet): then no stamp is judged against it."""
-        now = self.get_clock().now().nanoseconds
+        handle = self._clock_handle  # the node clock's rcl clock: no rclpy Time object per call (twice a sample)
+        with handle:
+            now = handle.get_now().nanoseconds
         return None if now == 0 else now
 
     def wall_ns(self) -> int:

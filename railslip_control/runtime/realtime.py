@@ -9,7 +9,8 @@ time. Pure Python (no rclpy): the controller node and the simulator node both us
   CPU affinity needs no privilege; a CPU that does not exist or is not allowed is an error too.
 - :class:`LoopStats`: tick lateness against the ideal wall-clock grid, overruns (whole periods
   missed), and for every published sample whether its answer (the command with its stamp) came
-  before the next tick, with the sample -> command latency. ``summary()`` is one line.
+  before the next tick, with the sample -> command latency (p50, p90, p99 and p99.9: at 1 kHz the
+  tail is what misses the next tick). ``summary()`` is one line.
 """
 
 from __future__ import annotations
@@ -114,7 +115,8 @@ class LoopStats:
         def pct(a, q):
             return float(np.percentile(a, q)) if a.size else float("nan")
         return {"published": self.published, "answered_pct": 100.0 * self.answered_in_time / max(1, self.published),
-                "answered_late": self.answered_late, "latency_p50_ms": pct(lat, 50), "latency_p99_ms": pct(lat, 99),
+                "answered_late": self.answered_late, "latency_p50_ms": pct(lat, 50), "latency_p90_ms": pct(lat, 90),
+                "latency_p99_ms": pct(lat, 99), "latency_p999_ms": pct(lat, 99.9),
                 "lateness_p50_ms": pct(late, 50), "lateness_p99_ms": pct(late, 99),
                 "lateness_max_ms": float(late.max()) if late.size else float("nan"),
                 "overrun_periods": self.overrun_periods}
@@ -123,6 +125,7 @@ class LoopStats:
         f = self.figures()
         return (f"realtime: {f['published']} samples, answered in time {f['answered_pct']:.2f} % "
                 f"({f['answered_late']} late answers), sample->command latency p50 {f['latency_p50_ms']:.3f} ms "
-                f"p99 {f['latency_p99_ms']:.3f} ms, tick lateness p50 {f['lateness_p50_ms']:.3f} ms "
+                f"p90 {f['latency_p90_ms']:.3f} ms p99 {f['latency_p99_ms']:.3f} ms p99.9 {f['latency_p999_ms']:.3f} ms, "
+                f"tick lateness p50 {f['lateness_p50_ms']:.3f} ms "
                 f"p99 {f['lateness_p99_ms']:.3f} ms max {f['lateness_max_ms']:.1f} ms, "
                 f"overruns {f['overrun_periods']} periods")

@@ -280,6 +280,39 @@ def drive_state_msg(t_ns: int, wheel_speed_rad_s: float, velocity_m_s: float | N
     return named_vector_msg(t_ns, tuple(names), [given[f] for f in names])
 
 
+class DriveStateEncoder:
+    """:func:`drive_state_msg` for a publisher that sends one sample a period: the message of the
+    previous call is refilled (stamp and values) while the same entries are given, instead of
+    building a JointState and its list of names each period (a new message when the layout
+    changes, e.g. a sensor sample dropped). The message returned is valid until the next call:
+    publish it before calling again (rclpy's publish converts it at once)."""
+
+    def __init__(self) -> None:
+        self._msg: JointState | None = None
+        self._given: tuple[bool, ...] = ()
+
+    def __call__(self, t_ns: int, wheel_speed_rad_s: float, velocity_m_s: float | None = None,
+                 accel_m_s2: float | None = None, current_q_a: float | None = None,
+                 current_d_a: float | None = None, desired_slip: float | None = None,
+                 desired_slip_rate_1_s: float | None = None) -> JointState:
+        if current_q_a is not None and current_d_a is None:
+            current_d_a = 0.0
+        if desired_slip is not None and desired_slip_rate_1_s is None:
+            desired_slip_rate_1_s = 0.0
+        entries = (wheel_speed_rad_s, velocity_m_s, accel_m_s2, current_d_a, current_q_a, desired_slip,
+                   desired_slip_rate_1_s)  # DRIVE_STATE_FIELDS order
+        given = tuple(e is not None for e in entries)
+        values = [float(e) for e in entries if e is not None]
+        if given != self._given or self._msg is None:
+            self._msg = named_vector_msg(t_ns, tuple(f for f, g in zip(DRIVE_STATE_FIELDS, given) if g), values)
+            self._given = given
+            return self._msg
+        msg = self._msg
+        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(int(t_ns), 1_000_000_000)
+        msg.position = values
+        return msg
+
+
 @dataclass(frozen=True)
 class DriveState:
     """A decoded drive_state: the Samples it stands for (None where the entry was left out), each

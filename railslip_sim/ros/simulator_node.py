@@ -140,6 +140,9 @@ class SimulatorNode(Node):
         truth_fields = C.ground_truth_fields(self.joints)
         self._truth_msg = C.named_vector_msg(0, truth_fields, (0.0,) * len(truth_fields))
         self._clock_msg = ClockMsg()
+        self._drive_encoder = C.DriveStateEncoder()  # one drive_state message, refilled each sample
+        self._all_sampled = (True, True, True)  # no sensor dropout: v, a, i every sample
+        self._realtime = values["mode"] == "realtime"
         self._clock_every = int(values["clock_publish_every"])
         if self._clock_every < 1:
             raise SystemExit(f"clock_publish_every must be >= 1, got {self._clock_every}")
@@ -170,17 +173,18 @@ class SimulatorNode(Node):
 
     # -- one sample -----------------------------------------------------------------------------
     def publish_sample(self) -> None:
+        """Sample k: /clock (every clock_publish_every), ground truth (when subscribed), the sensor
+        topics, the trigger last. What nobody waits for (the real-time slip RMS account, the
+        truth when nobody subscribes it) comes after the trigger: in lockstep the controller
+        computes meanwhile, it is off the step's critical path."""
         t_ns = self.k * self.period_ns
         if self.k % self._clock_every == 0:
             clock = self._clock_msg
             clock.clock.sec, clock.clock.nanosec = divmod(t_ns, 1_000_000_000)
             self.clock_pub.publish(clock)
         meas = self.plant.measure_axles()
-        truth = self.plant.truth_axles()
-        s_d, s_d_rate = self.cfg.scenario.slip_profile(self.k * self.cfg.scenario.control_period_s)
-        if self.k * self.cfg.scenario.control_period_s >= 0.5:  # the metrics' transient
-            self._slip_sq += sum((s - s_d) ** 2 for s in truth.slip) / len(truth.slip)
-            self._slip_n += 1
+        t_s = self.k * self.cfg.scenario.control_period_s
+        s_d, s_d_rate = self.cfg.scenario.slip_profile(t_s)
         single = len(self.joints) == 1
         if not single:  # N axles: motor_current carries one drive's current; T_N goes in wheel_speed's effort
             i_q = i_d = 0.0
@@ -189,15 +193,17 @@ class SimulatorNode(Node):
         else:  # the drive's current that produces T_N through the motor map (the EP07 bogie)
             i_q, i_d = self.motor.current_a(meas.torque_nm[0])
         drop = self.values["sensors.dropout_probability"]
-        sampled = [drop == 0.0 or self.dropout_rng.random() >= drop for _ in range(3)]  # v, a, i
+        sampled = self._all_sampled if drop == 0.0 else [self.dropout_rng.random() >= drop for _ in range(3)]  # v, a, i
+        truth = None
         if self.truth_pub.get_subscription_count():  # nobody evaluating: not built, not sent
+            truth = self.plant.truth_axles()
             self.truth_pub.publish(C.set_named_vector(self._truth_msg, t_ns, [
                 *truth.slip, *truth.mu, *truth.adhesion_force_n, *truth.available_force_n, *truth.normal_force_n,
                 truth.velocity_m_s, *truth.wheel_speed_rad_s, *truth.torque_nm, truth.distance_m]))
         if self.drive_pub is not None:  # the trigger of the step goes out last: ground truth is there first
             v, a, i_q_s, i_d_s = ((meas.velocity_m_s if sampled[0] else None), (meas.accel_m_s2 if sampled[1] else None),
                                   (i_q if sampled[2] else None), (i_d if sampled[2] else None))
-            drive = C.drive_state_msg(t_ns, meas.wheel_speed_rad_s[0], v, a, i_q_s, i_d_s, s_d, s_d_rate)
+            drive = self._drive_encoder(t_ns, meas.wheel_speed_rad_s[0], v, a, i_q_s, i_d_s, s_d, s_d_rate)
         if self.separate:
             for pub, msg, keep in ((self.velocity_pub, C.vehicle_velocity_msg(t_ns, meas.velocity_m_s), sampled[0]),
                                    (self.accel_pub, C.vehicle_acceleration_msg(t_ns, meas.accel_m_s2), sampled[1]),
@@ -215,6 +221,10 @@ class SimulatorNode(Node):
                 self.wheel_pub.publish(C.wheel_speeds_msg(t_ns, self.joints, meas.wheel_speed_rad_s, meas.torque_nm))
         if self.drive_pub is not None:
             self.drive_pub.publish(drive)
+        if self._realtime and t_s >= 0.5:  # the metrics' transient; the account is real time's (finish)
+            slip = (truth or self.plant.truth_axles()).slip
+            self._slip_sq += sum((s - s_d) ** 2 for s in slip) / len(slip)
+            self._slip_n += 1
 
     def advance(self) -> None:
         self.plant.step_axles(self.commands_nm, self.cfg.scenario.control_period_s)

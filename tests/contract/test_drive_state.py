@@ -69,6 +69,26 @@ def test_reused_outgoing_messages_are_refilled_not_rebuilt():
     assert C.stamp_ns(vec) == 9
 
 
+optional = st.one_of(st.none(), st.floats(-1e3, 1e3))
+
+
+@settings(max_examples=50, deadline=None)
+@given(st.lists(st.tuples(st.integers(0, 10**12), st.floats(-1e3, 1e3), optional, optional, optional, optional,
+                          optional, optional), min_size=1, max_size=12))
+def test_drive_state_encoder_equals_a_new_message_each_sample(samples):
+    """The simulator's reused drive_state (DriveStateEncoder) is, sample after sample, the message
+    drive_state_msg builds from scratch: same names, values and stamp, also when the entries given
+    change from one sample to the next (a dropped sensor sample: a new layout, never the old names)."""
+    encoder = C.DriveStateEncoder()
+    for sample in samples:
+        got, want = encoder(*sample), C.drive_state_msg(*sample)
+        assert list(got.name) == list(want.name)
+        assert list(got.position) == list(want.position)
+        assert C.stamp_ns(got) == C.stamp_ns(want) == sample[0] and got.header.frame_id == want.header.frame_id
+    encoder = C.DriveStateEncoder()  # the same entries given: refilled, not rebuilt
+    assert encoder(0, 1.0, 2.0) is encoder(1, 3.0, 4.0) is not encoder(2, 3.0)
+
+
 def _core(law: str = "theorem6") -> ControllerCore:
     values = load_params_file(CONFIG / f"ep07_{law}.yaml")
     values.update(start_enabled=True)

@@ -70,6 +70,20 @@ def test_loop_stats_count_answers_by_stamp():
     assert "answered in time 80.00 %" in stats.summary()
 
 
+def test_loop_stats_latency_tail():
+    """p90 and p99.9 of the sample -> command latency: 1 000 answers, 0.1 ms each but the last two
+    (5 ms and 9 ms): the p99.9 sees the tail that p99 hides (numpy's linear interpolation)."""
+    stats = LoopStats(period_s=1e-3)
+    for k in range(1000):
+        stats.sample_published(k * 1_000_000, wall_s=k * 1e-3)
+        stats.command_received(k * 1_000_000, wall_s=k * 1e-3 + (9e-3 if k == 999 else 5e-3 if k == 998 else 1e-4))
+    f = stats.figures()
+    assert f["latency_p90_ms"] == pytest.approx(0.1) and f["latency_p99_ms"] == pytest.approx(0.1)
+    # rank 0.999 * 999 = 998.001: 5 ms + 0.001 * (9 - 5) ms
+    assert f["latency_p999_ms"] == pytest.approx(5.004)
+    assert "p90 0.100 ms p99 0.100 ms p99.9 5.004 ms" in stats.summary()
+
+
 PINNED = """
 import os, sys, threading, time
 from railslip_control.runtime.realtime import apply_scheduling
