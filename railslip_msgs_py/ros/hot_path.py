@@ -87,10 +87,18 @@ class HotLoop:
     node's /clock subscription when it runs on sim time (so that the node clock is as fresh as
     under the executor); a ready one is taken directly (``take_message``) and its callback called,
     in this thread. Every ``period_s`` of the steady clock :meth:`serve` runs ``on_period()`` (the
-    node's watchdog tick) and then the executor's ready callbacks (a parameter or lifecycle
-    service, the diagnostics timer; at most ``MAX_SERVED`` a period). Everything runs in this one
-    thread, between two samples: a parameter change or a lifecycle transition takes effect at a
-    sample boundary, no lock is needed and the GIL is never contended. :meth:`run` returns when the
+    node's watchdog tick), and every ``executor_period_s`` the executor's ready callbacks (a
+    parameter or lifecycle service, the diagnostics timer; at most ``MAX_SERVED`` a time).
+    Everything runs in this one thread, between two samples: a parameter change or a lifecycle
+    transition takes effect at a sample boundary, no lock is needed and the GIL is never contended.
+
+    When that work is done matters at 1 kHz: one poll of rclpy's executor costs 0.2-0.3 ms here
+    (it builds a wait set of every entity of the node), and a sample that arrives meanwhile waits
+    for it. So the period's work runs right after a wait that handed over a hot message (the
+    sample just answered: the next one is a period away), and only when no message comes for
+    ``grace_s`` after it is due does it run without one (inputs stopped: the watchdog tick is at
+    most ``grace_s`` late). The executor is polled every ``executor_period_s`` (services answer
+    within it), not every tick. :meth:`run` returns when the
     future ``stop`` is done (a signal handler sets it: the wait lasts at most ``period_s``, so a
     signal is acted on within it); it raises ExternalShutdownException when the context is shut down.
 
@@ -99,12 +107,17 @@ class HotLoop:
     message once).
     """
 
-    MAX_SERVED = 8  # executor callbacks served per period at most (a backlog drains over periods)
+    MAX_SERVED = 8  # executor callbacks served per poll at most (a backlog drains over polls)
+    GRACE_S = 0.002  # [s] how long due work waits for a hot message to come first (2 periods at 1 kHz)
+    EXECUTOR_PERIOD_S = 0.05  # [s] how often the executor is polled (services, timers)
 
-    def __init__(self, node, executor, subscriptions, period_s: float, on_period=None) -> None:
+    def __init__(self, node, executor, subscriptions, period_s: float, on_period=None,
+                 grace_s: float = GRACE_S, executor_period_s: float = EXECUTOR_PERIOD_S) -> None:
         self.node, self.executor = node, executor
         self.subscriptions = subscriptions  # () -> the subscriptions to wait on, now
         self.period_ns = int(round(period_s * 1e9))
+        self.grace_ns = int(round(grace_s * 1e9))
+        self.executor_period_ns = int(round(executor_period_s * 1e9))
         self.on_period = on_period
         self.taken = 0  # messages taken by this loop
         self.served = 0  # executor callbacks served
@@ -114,6 +127,7 @@ class HotLoop:
         self._held: tuple = ()
         self._clock_subs: list = []
         self._next_ns = time.monotonic_ns() + self.period_ns
+        self._next_executor_ns = time.monotonic_ns()
         self.serve_clock()
         # the waits' timeouts are the loop's deadlines (the next tick, the period's work): 1 us of
         # timer slack instead of the default 50 us for this thread (set_timer_slack_ns)
@@ -179,11 +193,26 @@ class HotLoop:
     def due(self) -> bool:
         return time.monotonic_ns() >= self._next_ns
 
+    def ready_to_serve(self, took: int) -> bool:
+        """Whether the due work runs now, after a wait that took ``took`` hot messages: right
+        after a message, or ``grace_s`` after it fell due when none came."""
+        now = time.monotonic_ns()
+        return now >= self._next_ns and (took > 0 or now >= self._next_ns + self.grace_ns)
+
+    def _wait_ns(self, now_ns: int) -> int:
+        """The wait's timeout: until the work falls due, or (due already) until its grace ends."""
+        return self._next_ns - now_ns if now_ns < self._next_ns else self._next_ns + self.grace_ns - now_ns
+
     def serve(self) -> None:
-        """The period's work: ``on_period()``, then the executor's ready callbacks."""
-        self._next_ns = max(self._next_ns + self.period_ns, time.monotonic_ns())
+        """The period's work: ``on_period()``, then (every ``executor_period_s``) the executor's
+        ready callbacks."""
+        now = time.monotonic_ns()
+        self._next_ns = max(self._next_ns + self.period_ns, now)
         if self.on_period is not None:
             self.on_period()
+        if now < self._next_executor_ns:
+            return
+        self._next_executor_ns = max(self._next_executor_ns + self.executor_period_ns, now)
         for _ in range(self.MAX_SERVED):
             try:
                 handler, _, _ = self.executor.wait_for_ready_callbacks(timeout_sec=0)
@@ -198,14 +227,14 @@ class HotLoop:
     def run(self, stop) -> None:
         """Until ``stop`` is done; raises ExternalShutdownException when the context goes down."""
         while not stop.done():
-            self.wait_once(self._next_ns - time.monotonic_ns())
-            if self.due() and not stop.done():
+            took = self.wait_once(self._wait_ns(time.monotonic_ns()))
+            if self.ready_to_serve(took) and not stop.done():
                 self.serve()
 
     def run_until(self, deadline_ns: int) -> None:
         """Handle hot messages (and the period's work when due) until ``deadline_ns`` of
         ``time.monotonic_ns()``: the wait ends at the deadline, not at the next message after it."""
-        while (left := deadline_ns - time.monotonic_ns()) > 0:
-            self.wait_once(min(left, max(0, self._next_ns - time.monotonic_ns())))
-            if self.due():
+        while (left := deadline_ns - (now := time.monotonic_ns())) > 0:
+            took = self.wait_once(min(left, max(0, self._wait_ns(now))))
+            if self.ready_to_serve(took):
                 self.serve()

@@ -229,6 +229,10 @@ class SimulatorNode(Node):
     def advance(self) -> None:
         self.plant.step_axles(self.commands_nm, self.cfg.scenario.control_period_s)
         self.k += 1
+
+    def log_progress(self) -> None:
+        """Every tenth of the run, one line; called after the sample went out (a log line costs
+        up to a millisecond here: not between a command and the next sample)."""
         if self.k % max(1, self.n_steps // 10) == 0:
             self.get_logger().info(f"t = {self.k * self.period_ns * 1e-9:.2f} s of "
                                    f"{self.cfg.scenario.duration_s:g} s, v = {self.plant.velocity_m_s:.2f} m/s")
@@ -281,6 +285,7 @@ class SimulatorNode(Node):
             return
         self.awaiting = True
         self.publish_sample()
+        self.log_progress()
 
     def _on_joint_commands(self, msg: JointState) -> None:
         """N axles: a torque_command carries any of the joints (one message for all from an N-axle
@@ -363,6 +368,7 @@ class SimulatorNode(Node):
             next_ns = next_ns + period_ns * (1 + missed) if self._catch_up or not missed else now_ns + period_ns
             self.publish_sample()
             self.stats.sample_published(self.k * self.period_ns, time.monotonic())
+            self.log_progress()
             hot.run_until(next_ns)  # serve commands until the next tick
 
     def flush(self, timeout_s: float = 2.0) -> None:

@@ -83,6 +83,14 @@ SETS = {  # kind -> (ping messages, trigger last; pong messages, trigger first):
              [(JointState, "torque_command", C.torque_command_msg(0, 1.0))]),
 }
 SETS["events"] = SETS["float64"]
+
+def schedule(role):  # RAILSLIP_BENCH_SCHED = "PRIORITY:PING_CPU:ECHO_CPU", as the nodes' realtime.* parameters
+    import os
+    spec = os.environ.get("RAILSLIP_BENCH_SCHED")
+    if spec:
+        from railslip_control.runtime.realtime import apply_scheduling
+        prio, ping_cpu, echo_cpu = (int(x) for x in spec.split(":"))
+        apply_scheduling(prio, ping_cpu if role == "ping" else echo_cpu)
 """
 
 ECHO = _MESSAGES + """
@@ -95,6 +103,7 @@ kind, hot = sys.argv[1], len(sys.argv) > 2 and sys.argv[2] == "hot"
 ping, pong = SETS[kind]
 rclpy.init()
 node = rclpy.create_node("bench_echo")
+schedule("echo")
 pubs = [(node.create_publisher(t, name, control_qos()), msg) for t, name, msg in pong]
 
 def on_trigger(_msg):
@@ -137,6 +146,7 @@ kind, n, hot = sys.argv[1], int(sys.argv[2]), sys.argv[3] == "hot"
 ping, pong = SETS[kind]
 rclpy.init()
 node = rclpy.create_node("bench_ping")
+schedule("ping")
 pubs = [(node.create_publisher(t, name, control_qos()), msg) for t, name, msg in ping]
 got = [0]
 
@@ -164,9 +174,12 @@ while not all(p.get_subscription_count() for p, _ in pubs) or not all(node.count
 time.sleep(0.5)
 lost = 0
 
+latency_ns = []
+
 def round_trip():
     global lost
     want = got[0] + 1
+    start = time.perf_counter_ns()
     for pub, msg in pubs:
         pub.publish(msg)
     deadline = time.monotonic() + 1.0
@@ -176,18 +189,23 @@ def round_trip():
             lost += 1
             got[0] = want  # a late answer would be counted for the next round trip
             return False
+    latency_ns.append(time.perf_counter_ns() - start)
     return True
 
 for _ in range(50):  # warm up
     round_trip()
     if lost >= 5:
         print("RESULT no-answers"); sys.exit(1)
+latency_ns.clear()
 t0 = time.perf_counter()
 for _ in range(n):
     round_trip()
     if lost >= 5:
         print("RESULT no-answers"); sys.exit(1)
 print(f"RESULT {n / (time.perf_counter() - t0):.1f} lost {lost}")
+import numpy as np
+lat = np.asarray(latency_ns) * 1e-6
+print("LATENCY " + " ".join(f"{q:g}:{np.percentile(lat, q):.3f}" for q in (50, 90, 99, 99.9)) + f" max:{lat.max():.3f}")
 """
 
 
@@ -234,10 +252,14 @@ def wait_idle(pid: int, timeout_s: float = 60.0) -> tuple[float, float]:
 
 
 def ping_pong(kind: str, domain: int, n: int, timeout_s: float = 60.0,
-              idle_timeout_s: float = 60.0, hot: bool = False) -> tuple[float | None, float, str]:
-    """(round trips/s or None, the echo's CPU us per round trip, note). ``hot``: both ends wait
-    on a hot loop (railslip_msgs_py.ros.hot_path.HotLoop) instead of rclpy's executor."""
+              idle_timeout_s: float = 60.0, hot: bool = False, sched: str = "") -> tuple[float | None, float, str]:
+    """(round trips/s or None, the echo's CPU us per round trip, note with the round-trip latency
+    percentiles). ``hot``: both ends wait on a hot loop (railslip_msgs_py.ros.hot_path.HotLoop)
+    instead of rclpy's executor. ``sched``: "PRIORITY:PING_CPU:ECHO_CPU", both ends' SCHED_FIFO
+    priority and CPU (as the nodes' realtime.* parameters; "" = the default scheduling)."""
     env = _env(domain)
+    if sched:
+        env["RAILSLIP_BENCH_SCHED"] = sched
     echo = subprocess.Popen([sys.executable, "-c", ECHO, kind, "hot" if hot else "executor"], env=env,
                             stdout=subprocess.DEVNULL,
                             stderr=subprocess.DEVNULL)
@@ -258,7 +280,9 @@ def ping_pong(kind: str, domain: int, n: int, timeout_s: float = 60.0,
     if not match:
         reason = (re.search(r"RESULT (\S+)", out) or [None, "no output"])[1]
         return None, cpu, f"{reason}; echo {ended}"
-    return float(match.group(1)), cpu, f"{match.group(2)} lost; echo {ended}"
+    lat = re.search(r"LATENCY (.*)", out)
+    dist = "round trip ms " + lat.group(1).replace(":", " ") if lat else "no latency"
+    return float(match.group(1)), cpu, f"{match.group(2)} lost; echo {ended}; {dist}"
 
 
 # -- the closed loop --------------------------------------------------------------------------
@@ -304,15 +328,17 @@ def steps_per_s(log: str) -> float | None:
 
 
 _NUM = r"([\d.]+|nan)"
-REALTIME = re.compile(rf"answered in time {_NUM} %.*latency p50 {_NUM} ms p99 {_NUM} ms, tick lateness "
-                      rf"p50 {_NUM} ms p99 {_NUM} ms max {_NUM} ms, overruns (\d+) periods, slip RMS error {_NUM}")
+REALTIME = re.compile(rf"answered in time {_NUM} %.*latency p50 {_NUM} ms p90 {_NUM} ms p99 {_NUM} ms p99.9 {_NUM} ms, "
+                      rf"tick lateness p50 {_NUM} ms p99 {_NUM} ms max {_NUM} ms, overruns (\d+) periods, "
+                      rf"slip RMS error {_NUM}")
 
 
 def realtime_figures(log: str) -> dict | None:
     match = REALTIME.search(log)
     if not match:
         return None
-    keys = ("answered_pct", "latency_p50_ms", "latency_p99_ms", "lateness_p50_ms", "lateness_p99_ms",
+    keys = ("answered_pct", "latency_p50_ms", "latency_p90_ms", "latency_p99_ms", "latency_p999_ms",
+            "lateness_p50_ms", "lateness_p99_ms",
             "lateness_max_ms", "overrun_periods", "slip_rms")
     return dict(zip(keys, map(float, match.groups())))
 
@@ -329,14 +355,24 @@ def scenario_file(tmp: Path, name: str, **extra) -> Path:
 
 # the lockstep rows: (name, inputs, the ping-pong moving the same messages, controller args, simulator args)
 LEAN_CTL, LEAN_SIM = ("state_publish_every:=10",), ("clock_publish_every:=10",)  # the stamps carry the time
+# both nodes under SCHED_FIFO 50, the controller on CPU 1 and the simulator on CPU 0 (realtime.*):
+# each process's threads stay on their core (docs/benchmarks.md: the migrations cost the most)
+FIFO_CTL, FIFO_SIM = ("realtime.sched_fifo_priority:=50", "realtime.cpu:=1"), ("realtime.sched_fifo_priority:=50",
+                                                                              "realtime.cpu:=0")
+PIN_CTL, PIN_SIM = ("realtime.cpu:=1",), ("realtime.cpu:=0",)
 LOCKSTEP = (("separate topics", "separate", "separate", (), ()),
             ("drive_state", "drive_state", "drive_state", (), ()),
             ("drive_state, /clock + controller_state every 10th", "drive_state", "lean", LEAN_CTL, LEAN_SIM),
             ("... the same, controller hot_loop false", "drive_state", "lean", LEAN_CTL + ("hot_loop:=false",),
-             LEAN_SIM))
+             LEAN_SIM),
+            ("... lean, pinned (controller CPU 1, simulator CPU 0)", "drive_state", "lean", LEAN_CTL + PIN_CTL,
+             LEAN_SIM + PIN_SIM),
+            ("... lean, SCHED_FIFO 50 + pinned", "drive_state", "lean", LEAN_CTL + FIFO_CTL, LEAN_SIM + FIFO_SIM))
 # the ping-pongs: (name, message set, both ends on a hot loop)
-PINGS = (("float64", "float64", False), ("separate", "separate", False), ("drive_state", "drive_state", False),
-         ("lean", "lean", False), ("float64 hot", "float64", True), ("lean hot", "lean", True))
+# (name, message set, both ends on a hot loop, scheduling "PRIORITY:PING_CPU:ECHO_CPU")
+PINGS = (("float64", "float64", False, ""), ("separate", "separate", False, ""),
+         ("drive_state", "drive_state", False, ""), ("lean", "lean", False, ""), ("float64 hot", "float64", True, ""),
+         ("lean hot", "lean", True, ""), ("lean hot FIFO+pinned", "lean", True, "50:0:1"))
 
 SWITCHING_30S = {"duration_s": 30.0,
                  "slip_profile_t_s": [0.0, 6.0, 7.0, 11.0, 12.0, 18.0, 19.0, 23.0, 24.0, 30.0],
@@ -382,6 +418,8 @@ def main() -> int:
     parser.add_argument("--only", default="pingpong,lockstep,realtime,stalls")
     parser.add_argument("--rounds", type=int, default=None, help="ping-pong + lockstep rounds (default 3, quick 1)")
     parser.add_argument("--domains", default="51-60", help="ROS domains to use, FIRST-LAST")
+    parser.add_argument("--realtime-rows", default="", help="only the real-time rows whose name holds one of these "
+                        "comma-separated words (e.g. 'pinned,hog')")
     args = parser.parse_args()
     first, last = (int(x) for x in args.domains.split("-"))
     domains = iter([first + (i % (last - first + 1)) for i in range(10_000)])
@@ -399,11 +437,11 @@ def main() -> int:
             for r in range(rounds):
                 ping: dict[str, float | None] = {}
                 echo_cpu: dict[str, float] = {}
-                for name, kind, hot in PINGS:
-                    rate, echo_cpu[name], note = ping_pong(kind, next(domains), n, hot=hot)
+                for name, kind, hot, sched in PINGS:
+                    rate, echo_cpu[name], note = ping_pong(kind, next(domains), n, hot=hot, sched=sched)
                     ping[name] = rate
                     ratios.setdefault(f"ping-pong {name} round trips/s", []).append(rate or float("nan"))
-                    print(f"[round {r + 1}] ping-pong {name:12s}: {rate or 0:8.0f} round trips/s, echo CPU "
+                    print(f"[round {r + 1}] ping-pong {name:20s}: {rate or 0:8.0f} round trips/s, echo CPU "
                           f"{echo_cpu[name]:5.0f} us per round trip ({note})", flush=True)
                 if "lockstep" not in only:
                     continue
@@ -423,6 +461,7 @@ def main() -> int:
                            "controller CPU / echo CPU (same messages)": ctl_us / echo_cpu[same]}
                     if same == "lean":
                         row["/ lean hot ping-pong"] = rate / (ping["lean hot"] or float("nan"))
+                        row["/ lean hot FIFO+pinned ping-pong"] = rate / (ping["lean hot FIFO+pinned"] or float("nan"))
                     for key, value in row.items():
                         ratios.setdefault(f"lockstep {name}: {key}", []).append(value)
                     print(f"[round {r + 1}] lockstep Sec. 3, {name}: " + ", ".join(
@@ -451,7 +490,15 @@ def main() -> int:
                     (f"switching s_d ({span} s), lean, CPU hog", long_run, "drive_state", True, lean),
                     (f"switching s_d ({span} s), lean, SCHED_FIFO 50", long_run, "drive_state", False, lean_fifo),
                     (f"switching s_d ({span} s), lean, SCHED_FIFO 50, CPU hog", long_run, "drive_state", True,
-                     lean_fifo)]
+                     lean_fifo),
+                    (f"switching s_d ({span} s), lean, pinned", long_run, "drive_state", False,
+                     (LEAN_CTL + PIN_CTL, LEAN_SIM + PIN_SIM)),
+                    (f"switching s_d ({span} s), lean, SCHED_FIFO 50 + pinned", long_run, "drive_state", False,
+                     (LEAN_CTL + FIFO_CTL, LEAN_SIM + FIFO_SIM)),
+                    (f"switching s_d ({span} s), lean, SCHED_FIFO 50 + pinned, CPU hog", long_run, "drive_state",
+                     True, (LEAN_CTL + FIFO_CTL, LEAN_SIM + FIFO_SIM))]
+            if args.realtime_rows:
+                runs = [run for run in runs if any(key in run[0] for key in args.realtime_rows.split(","))]
             for name, scenario, inputs, hog, (ctl_args, sim_args) in runs:
                 hog_proc = subprocess.Popen([sys.executable, "-c", "while True: pass"]) if hog else None
                 try:
@@ -466,7 +513,8 @@ def main() -> int:
                     print(f"realtime {name}: no result\n{log[-1500:]}", flush=True)
                     continue
                 print(f"realtime 1 kHz, {name}: answered {fig['answered_pct']:.2f} %, sample->command p50 "
-                      f"{fig['latency_p50_ms']:.2f} ms p99 {fig['latency_p99_ms']:.2f} ms, slip RMS error "
+                      f"{fig['latency_p50_ms']:.2f} ms p90 {fig['latency_p90_ms']:.2f} ms p99 {fig['latency_p99_ms']:.2f} ms "
+                      f"p99.9 {fig['latency_p999_ms']:.2f} ms, slip RMS error "
                       f"{fig['slip_rms']:.4f}; simulator tick lateness p50 {fig['lateness_p50_ms']:.2f} ms p99 "
                       f"{fig['lateness_p99_ms']:.2f} ms max {fig['lateness_max_ms']:.1f} ms, "
                       f"{fig['overrun_periods']:.0f} periods overrun", flush=True)
