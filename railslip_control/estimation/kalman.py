@@ -101,6 +101,12 @@ class EstimatorSettings:
         (innovations k times too large) raises it k-fold for as long as it lasts.
     drift_boost_max : float
         "kalman_oscillator" only: the largest factor of that boost (>= 1).
+    start_boost : float
+        "kalman_oscillator" only: after each (re)start the F_0 drift is also at least
+        ``adhesion_force_drift_n * start_boost * exp(-t/start_boost_s)`` (t since the start): the
+        law is pulling the slip to s_d then and the force moves with it. 1 (default): off.
+    start_boost_s : float
+        "kalman_oscillator" only: the time constant [s] of that start-up boost.
     wheel_speed_noise_relative : float
         "kalman_oscillator" only: std of the wheel-speed reading relative to |omega| [-]; the
         reading's variance is then r_omega^2 + (this |omega|)^2 (a noise of 0.2 % of the reading).
@@ -121,6 +127,8 @@ class EstimatorSettings:
     oscillation_drift_n: float = 300.0
     innovation_window_s: float = 0.0
     drift_boost_max: float = 30.0
+    start_boost: float = 1.0
+    start_boost_s: float = 0.3
     wheel_speed_noise_relative: float = 0.0
     velocity_noise_relative: float = 0.0
 
@@ -133,8 +141,10 @@ class EstimatorSettings:
         check_positive(self, ("accel_noise_m_s2", "velocity_delay_s", "gate_sigma", "innovation_window_s",
                               "wheel_speed_noise_relative", "velocity_noise_relative"),
                        allow_zero=True)
-        if not self.drift_boost_max >= 1.0:
-            raise ValueError(f"EstimatorSettings.drift_boost_max must be >= 1, got {self.drift_boost_max}")
+        for name in ("drift_boost_max", "start_boost"):
+            if not getattr(self, name) >= 1.0:
+                raise ValueError(f"EstimatorSettings.{name} must be >= 1, got {getattr(self, name)}")
+        check_positive(self, ("start_boost_s",))
 
 
 class AxleEstimator:
@@ -350,6 +360,7 @@ class OscillatorAxleEstimator(AxleEstimator):
         w_n = 2.0 * math.pi * st.oscillation_hz
         self._rotation_dt = -1.0
         self._w_n = w_n
+        self.age_s = 0.0  # time since this (re)start [s] (start-up boost)
         self.innovation_ratio = 1.0  # rho: running mean of nu^2/S of the wheel-speed reading
         self.drift_boost = 1.0
         self.w, self.v, self.f = omega, v, f
@@ -389,7 +400,11 @@ class OscillatorAxleEstimator(AxleEstimator):
         f22 = 1.0 - h * (m.resistance_linear_n_s_m + 2.0 * m.resistance_quadratic_n_s2_m2 * abs(v)) / mass
         f23 = h / mass
         q_w = h * st.torque_noise_nm / j
-        drift = st.adhesion_force_drift_n * self.drift_boost
+        boost = self.drift_boost
+        if st.start_boost > 1.0:  # the start-up boost (EstimatorSettings.start_boost)
+            self.age_s += h
+            boost = max(boost, st.start_boost * math.exp(-self.age_s / st.start_boost_s))
+        drift = st.adhesion_force_drift_n * boost
         q_osc = st.oscillation_drift_n ** 2 * h
         p00, p01, p02, p03, p04, p11, p12, p13, p14, p22, p23, p24, p33, p34, p44 = self._p
         # B = P Phi^T (the entries Phi B needs), then the upper triangle of Phi B + Q

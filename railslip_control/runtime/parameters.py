@@ -244,6 +244,11 @@ CONTROLLER_PARAMETERS: tuple[ParamSpec, ...] = (
        "raises the force drift while the model misses a force change (0: off, fixed drift)", lo=0.0, hi=10.0),
     _p("estimator.drift_boost_max", _E.drift_boost_max, "-",
        "kalman_oscillator: the largest factor by which that raises the force drift", lo=1.0, hi=1e4),
+    _p("estimator.start_boost", _E.start_boost, "-",
+       "kalman_oscillator: after each (re)start the force drift is at least this factor times exp(-t/"
+       "estimator.start_boost_s), while the law pulls the slip to s_d (1: off)", lo=1.0, hi=1e4),
+    _p("estimator.start_boost_s", _E.start_boost_s, "s",
+       "kalman_oscillator: time constant of that start-up boost", lo=0.0, lo_open=True, hi=60.0),
     _p("estimator.wheel_speed_noise_relative", _E.wheel_speed_noise_relative, "-",
        "kalman_oscillator: std of the wheel-speed reading relative to its magnitude, added to the absolute one "
        "(variances add)", lo=0.0, hi=1.0),
@@ -441,7 +446,8 @@ def estimator_settings(values: dict[str, Any]) -> EstimatorSettings:
         name: float(values[f"estimator.{name}"]) for name in (
             "wheel_speed_noise_rad_s", "velocity_noise_m_s", "accel_noise_m_s2", "torque_noise_nm",
             "adhesion_force_drift_n", "velocity_drift_m_s", "velocity_delay_s", "gate_sigma", "oscillation_hz",
-            "oscillation_drift_n", "innovation_window_s", "drift_boost_max", "wheel_speed_noise_relative",
+            "oscillation_drift_n", "innovation_window_s", "drift_boost_max", "start_boost", "start_boost_s",
+            "wheel_speed_noise_relative",
             "velocity_noise_relative")})
 
 

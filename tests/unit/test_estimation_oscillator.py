@@ -133,3 +133,18 @@ def test_relative_reading_noise_adds_to_the_absolute_variance():
     assert est.cov[1][1] == 0.002 ** 2 + (0.002 * 11.0) ** 2
     with __import__("pytest").raises(ValueError):
         EstimatorSettings(type="kalman_oscillator", drift_boost_max=0.5)
+
+
+def test_the_start_boost_raises_the_force_drift_by_its_decaying_factor():
+    """estimator.start_boost B, start_boost_s T: the prediction k samples after a (re)start adds
+    (drift B exp(-k h/T))^2 h to the F_0 variance (while that exceeds the innovation boost); B = 1
+    (the default) adds drift^2 h as before."""
+    h, drift = 1e-3, 200.0
+    for boost, expected in ((30.0, lambda k: (drift * 30.0 * math.exp(-k * h / 0.3)) ** 2 * h),
+                            (1.0, lambda k: drift ** 2 * h)):
+        est = oscillator(adhesion_force_drift_n=drift, start_boost=boost, start_boost_s=0.3)
+        est.step(17.6, 10.0, math.nan, 40_000.0, h)  # the (re)start
+        for k in range(1, 4):
+            before = est.cov[2][2]
+            est._predict(40_000.0, h)
+            assert math.isclose(est.cov[2][2] - before, expected(k), rel_tol=1e-9)
