@@ -90,3 +90,20 @@ def test_an_invalid_value_fails_its_case_with_the_parameter_named(tmp_path):
 def test_the_shipped_sweep_file_loads():
     sweep = load_sweep(CONFIG / "sweeps" / "ep07_gain_and_adhesion.yaml")
     assert len(sweep.cases) == 3 * 2 * 20 * 2
+
+
+def _half(x):
+    if x % 3 == 2:
+        raise ValueError(f"item {x} is bad")
+    return x / 2
+
+
+def test_a_batched_task_gives_every_item_its_own_outcome():
+    """engine.run_batch (what a worker runs for a task of several cases): an item that raises is its own
+    failure with its reason, in its place; the items before and after it still run."""
+    from railslip_sim.evaluation.engine import run_batch
+
+    out = run_batch(_half, list(range(7)))
+    assert out == [(0.0, ""), (0.5, ""), (None, "ValueError: item 2 is bad"), (1.5, ""), (2.0, ""),
+                   (None, "ValueError: item 5 is bad"), (3.0, "")]
+
