@@ -46,7 +46,8 @@ class SlipTracking:
         m = self.model
         e = s - s_d
         xi = xi_f_slip(m, s, omega_rad_s, v_m_s)
-        f_hat = theta[0] * xi[0] + theta[1] * xi[1] + theta[2] * xi[2]
+        (c_mu, c_f1, c_f2), (xi_1, xi_2, xi_3) = theta, xi
+        f_hat = c_mu * xi_1 + c_f1 * xi_2 + c_f2 * xi_3
         jv_r = m.wheel_inertia_kg_m2 * v_m_s / m.wheel_radius_m
         t_nd = jv_r * (-f_hat + s_d_rate_1_s - k * e)
         alpha = -e / jv_r
@@ -85,7 +86,8 @@ class SlipVelocityTracking:
         m = self.model
         e = (omega_rad_s * m.wheel_radius_m - v_m_s) - s_d * v_m_s
         xi = xi_f_slip_velocity(m, s, omega_rad_s, v_m_s)
-        f_hat = theta[0] * xi[0] + theta[1] * xi[1] + theta[2] * xi[2]
+        (c_mu, c_f1, c_f2), (xi_1, xi_2, xi_3) = theta, xi
+        f_hat = c_mu * xi_1 + c_f1 * xi_2 + c_f2 * xi_3
         v_sd_rate = s_d_rate_1_s * v_m_s + s_d * accel_m_s2
         j_r = m.wheel_inertia_kg_m2 / m.wheel_radius_m
         t_nd = j_r * (-f_hat + v_sd_rate - k * e)

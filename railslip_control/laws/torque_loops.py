@@ -160,9 +160,10 @@ class CommandFilter(TorqueInput):
     def command(self, t_nd: float, torque_nm: float, alpha: float, a: list[float]):
         z = self.filter.y
         e_ft = torque_nm - z
-        xi_ft = (self.beta * (z - t_nd), -self.p1 * torque_nm)
-        t_z = (-(a[0] * xi_ft[0] + a[1] * xi_ft[1]) - self.k_ft * e_ft + alpha) / self.p2
-        return t_z, e_ft, xi_ft
+        xi_1, xi_2 = self.beta * (z - t_nd), -self.p1 * torque_nm  # xi_FT of (36)
+        a_1, a_2 = a
+        t_z = (-(a_1 * xi_1 + a_2 * xi_2) - self.k_ft * e_ft + alpha) / self.p2
+        return t_z, e_ft, (xi_1, xi_2)
 
     def advance(self, t_nd: float, dt_s: float) -> None:
         self.filter.advance(t_nd, dt_s)

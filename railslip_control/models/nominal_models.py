@@ -129,7 +129,7 @@ def xi_f_slip(
     s1_m = (s + 1.0) / model.mass_kg  # (s+1)/M
     return (
         -inv_v * (r2_j + s1_m) * model.n0 * model.adhesion.mu(s),  # mu_0(s) of (8)
-        neg_r_j * inv_v * model.friction_torque0(omega_rad_s),
+        neg_r_j * inv_v * (model.friction_coeff_nm_s_rad * omega_rad_s),  # T_f0(omega) of (8), written out
         s1_m * inv_v * model.resistance_force0(v_m_s),
     )
 
@@ -146,7 +146,7 @@ def xi_f_slip_velocity(
     _, neg_r_j, neg_r2_j_1_m = model.inertia_terms  # -R/J, -R^2/J - 1/M
     return (
         neg_r2_j_1_m * model.n0 * model.adhesion.mu(s),  # mu_0(s) of (8)
-        neg_r_j * model.friction_torque0(omega_rad_s),
+        neg_r_j * (model.friction_coeff_nm_s_rad * omega_rad_s),  # T_f0(omega) of (8), written out
         model.resistance_force0(v_m_s) / model.mass_kg,
     )
 
