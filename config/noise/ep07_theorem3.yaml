@@ -3,23 +3,26 @@
 # config/ep07_theorem3.yaml, K = 150, beta = 625, K_FT = 700, Gamma scaled by ~(150/400)^2, and c_mu's
 # adapted 2 Hz harmonic (gains.harmonic_hz; beyond the paper: assumes the normal-force oscillation's
 # frequency is known). Estimator kalman_oscillator (the oscillation in its force model) with the
-# wheel-speed reading's std 0.2 % of |omega| (+ 0.005 rad/s), F_0 drift 200 N/sqrt(s), raised by
-# up to 30x while the omega innovations are too large (estimator.innovation_window_s = 50 ms) and
-# to 30 exp(-t/0.3 s) x after each (re)start (estimator.start_boost), when the law pulls the slip to s_d.
-# 0.2 % white noise on omega and v: RMS 0.0013, command at the limit 0.3 %,
-# torque TV 7.4x the clean run (seeds 1-3: RMS 0.0010-0.0012, 0.1-0.2 %, 7.1-7.4x; shipped file:
-# 0.0041, 76 %, 47x).
+# wheel-speed reading's std 0.2 % of |omega| (+ 0.005 rad/s), T_N's error 50 N m a sample, F_0
+# drift 100 N/sqrt(s), raised by up to 30x while the omega innovations are too large
+# (estimator.innovation_window_s = 50 ms) and to 30 exp(-t/0.3 s) x after each (re)start
+# (estimator.start_boost), when the law pulls the slip to s_d.
+# 0.2 % white noise on omega and v: RMS 0.0011, command at the limit 0.1 %,
+# torque TV 16.9 MN m = 9.2x the clean run's 1.83 (seeds 1-3: RMS 0.0009-0.0010, 0.0 %, 9.1-9.3x;
+# shipped file: 0.0041, 76 %, 47x).
 # Braking started at 6 m/s loses the slip with K = 150 (the open-loop pole grows like 1/v): K is
 # scheduled as K (10/v)^2 below 10 m/s (gains.k_reference_speed_m_s). Not the default file: the
 # compiled kernel (railslip_sim/scenarios/kernel.py) does not run these stages, the paper laws'
-# adhesion-drop peaks are higher with it (1.55-2.02 against 0.86-1.52), and the 2 Hz is load-bearing (on a plant oscillating at
+# adhesion-drop peaks are higher with it (see docs/tuning.md), and the 2 Hz is load-bearing (on a plant oscillating at
 # 1.5 Hz or 4 Hz these files lose the slip where the shipped ones hold); see docs/tuning.md.
 # Gains first found with (cost 192.606 then, with the plain kalman filter):
 #   python -m railslip_sim.tools.tune --law theorem3 --set gains.harmonic_hz=2.0 gains.harmonic_phase_lead_rad=1.4 gains.gamma_harmonic=3 gains.k=150 gains.beta=700 gains.k_ft=700 gains.k_reference_speed_m_s=10 gains.gamma=6.33:0.42:0.42 --jobs 2
 # then (cost 42.952: before the start-up boost):
 #   python -m railslip_sim.tools.tune --law theorem3 --base config/noise/ep07_theorem3.yaml --set estimator.wheel_speed_noise_rad_s=0.005 estimator.wheel_speed_noise_relative=0.002 estimator.adhesion_force_drift_n=1000 estimator.innovation_window_s=0.05 gains.beta=625 gains.k_ft=700 --jobs 2 --write config/noise/ep07_theorem3.yaml
-# tuned by railslip_sim.tools.tune (docs/tuning.md), cost 15.503:
+# then (cost 15.503: with F_0 drift 200, T_N error 200 N m):
 #   python -m railslip_sim.tools.tune --law theorem3 --base config/noise/ep07_theorem3.yaml --set estimator.adhesion_force_drift_n=200 estimator.start_boost=30 estimator.start_boost_s=0.3 --jobs 2 --write config/noise/ep07_theorem3.yaml
+# tuned by railslip_sim.tools.tune (docs/tuning.md), cost 21.539:
+#   python -m railslip_sim.tools.tune --law theorem3 --base config/noise/ep07_theorem3.yaml --set estimator.adhesion_force_drift_n=100 estimator.start_boost=30 estimator.torque_noise_nm=50 --jobs 2 --write config/noise/ep07_theorem3.yaml
 /**:
   ros__parameters:
     base_params_file: ep07_theorem3.yaml
@@ -34,7 +37,7 @@
       k_reference_speed_m_s: 10.0
     estimator:
       type: kalman_oscillator
-      adhesion_force_drift_n: 200.0
+      adhesion_force_drift_n: 100.0
       oscillation_drift_n: 300.0
       oscillation_hz: 2.0
       wheel_speed_noise_rad_s: 0.005
@@ -42,3 +45,4 @@
       innovation_window_s: 0.05
       start_boost: 30.0
       start_boost_s: 0.3
+      torque_noise_nm: 50.0
