@@ -8,7 +8,8 @@
   tests/dds/test_readme_commands.py; those that need a full ROS install (``ros2 run``,
   ``ros2 launch``, ``ros2 service``, ``ros2 param``) name executables, launch files, config files,
   services and parameters that exist;
-- every repository path a doc names exists (a stale file tree fails here).
+- every repository path a doc names exists (a stale file tree fails here);
+- a controller started by hand beside the simulator follows its sim clock (``use_sim_time:=true``).
 """
 
 from __future__ import annotations
@@ -156,6 +157,33 @@ def test_every_readme_command_is_run_here_or_checked_for_what_it_names():
 def test_the_command_check_catches_what_does_not_exist(command, missing):
     with pytest.raises(AssertionError, match=missing):
         check_ros2_command(command)
+
+
+def check_sim_time_pairing(text: str) -> None:
+    """A ``ros2 run railslip controller`` written in the same ```bash block as ``ros2 run railslip
+    simulator`` runs against it: the simulator stamps with sim time from t = 0, so that controller
+    needs ``use_sim_time:=true`` (under wall time it rejects every sample as too_old)."""
+    for block in re.findall(r"```bash\n(.*?)```", text, re.S):
+        commands = command_lines(f"```bash\n{block}```")
+        if not any(c.startswith("ros2 run railslip simulator") for c in commands):
+            continue
+        for command in commands:
+            if command.startswith("ros2 run railslip controller"):
+                assert "use_sim_time:=true" in shlex.split(command), \
+                    f"{command!r} runs against the simulator (sim-time stamps) without -p use_sim_time:=true"
+
+
+@pytest.mark.parametrize("page", ["README.md"] + sorted(f"docs/{p.name}" for p in DOCS.glob("*.md")))
+def test_a_controller_started_beside_the_simulator_follows_its_clock(page):
+    check_sim_time_pairing((REPO / page).read_text())
+
+
+def test_the_sim_time_check_catches_a_controller_on_wall_time():
+    block = ("```bash\nros2 run railslip controller --ros-args --params-file config/ep07_theorem3.yaml\n"
+             "ros2 run railslip simulator --ros-args --params-file config/ep07_sec3.yaml\n```\n")
+    with pytest.raises(AssertionError, match="use_sim_time"):
+        check_sim_time_pairing(block)
+    check_sim_time_pairing(block.replace(".yaml\nros2 run railslip sim", ".yaml -p use_sim_time:=true\nros2 run railslip sim"))
 
 
 REPO_PATH = re.compile(r"`((?:railslip_control|railslip_sim|railslip_msgs_py|config|tests|launch|docs|\.ci)/[^`\s]*)`")
