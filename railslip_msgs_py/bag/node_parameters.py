@@ -11,8 +11,11 @@ from __future__ import annotations
 from railslip_msgs_py.contract import names as N
 from railslip_msgs_py.contract.parameters import ParamSpec, param
 
+# every topic of the contract (names.TOPICS): a run's inputs in either form (the separate topics or
+# drive_state), the driver's demand, the outputs, the plant's truth, so evaluate and rerun find them
 DEFAULT_TOPICS = (N.WHEEL_SPEED, N.VEHICLE_VELOCITY, N.VEHICLE_ACCELERATION, N.MOTOR_CURRENT, N.DESIRED_SLIP,
-                  N.TORQUE_COMMAND, N.CONTROLLER_STATE, N.GROUND_TRUTH, N.CLOCK, N.DIAGNOSTICS)
+                  N.DRIVE_STATE, N.TRACTION_DEMAND, N.TORQUE_COMMAND, N.CONTROLLER_STATE, N.GROUND_TRUTH,
+                  N.CLOCK, N.DIAGNOSTICS)
 
 # ROS parameters of ``ros2 run railslip recorder``
 RECORDER_PARAMETERS: tuple[ParamSpec, ...] = (

@@ -14,6 +14,9 @@ CONTROLLER_STATE = "controller_state"  # sensor_msgs/JointState named vector, CO
 GROUND_TRUTH = "ground_truth"  # sensor_msgs/JointState named vector, GROUND_TRUTH_FIELDS
 CLOCK = "/clock"  # rosgraph_msgs/Clock (simulator, lockstep and real time)
 DIAGNOSTICS = "/diagnostics"  # diagnostic_msgs/DiagnosticArray
+# every topic above (the recorder's defaults and security/policy.xml are checked against it)
+TOPICS = (WHEEL_SPEED, VEHICLE_VELOCITY, VEHICLE_ACCELERATION, MOTOR_CURRENT, DESIRED_SLIP, DRIVE_STATE,
+          TORQUE_COMMAND, TRACTION_DEMAND, CONTROLLER_STATE, GROUND_TRUTH, CLOCK, DIAGNOSTICS)
 
 DEFAULT_AXLE = "axle_1"
 BASE_FRAME = "base_link"

@@ -14,12 +14,14 @@ bag (:mod:`railslip_sim.evaluation.fleet`).
 Evaluate: the metrics of the closed-loop runner and the Figs. 4-7 style plots. With the
 simulator's ``ground_truth`` topic the slip and forces are the plant's truth; a bag recorded on a
 real vehicle has none, and then the slip is computed from ``wheel_speed`` and
-``vehicle_velocity`` with the wheel radius (``--wheel-radius``) and the adhesion utilisation is
+``vehicle_velocity`` (or, from a run with ``inputs: drive_state``, its ``wheel_speed_rad_s`` and
+``velocity_m_s`` entries) with the wheel radius (``--wheel-radius``) and the adhesion utilisation is
 not available (NaN). A bag lacking what the evaluation needs gets an error naming the topic.
 
 Re-run (the tuning loop): the recorded ``wheel_speed``, ``vehicle_velocity``, ``motor_current``,
-``vehicle_acceleration`` and ``desired_slip`` samples, in stamp order (wheel speed last within a
-stamp, as a gateway or the simulator publishes them), go through the same
+``vehicle_acceleration`` and ``desired_slip`` samples, or the ``drive_state`` messages that carry
+them in one (and ``traction_demand`` when the law takes its demand from the topic), in stamp order
+(wheel speed last within a stamp, as a gateway or the simulator publishes them), go through the same
 :class:`~railslip_control.runtime.core.ControllerCore` the node uses, with any law and
 parameters. Open loop: the recorded plant does not answer the new commands. The result is a new
 bag (the recorded sensor topics plus the new torque_command and controller_state) and the
@@ -127,7 +129,9 @@ def traces_in_bulk(path: str | Path, wheel_radius_m: float = 0.625,
     bag = BulkBag(path)
     types = bag.types
     needed = [N.CONTROLLER_STATE, N.TORQUE_COMMAND, N.DESIRED_SLIP]  # and only what the slip needs:
-    needed += [N.GROUND_TRUTH] if N.GROUND_TRUTH in types else [N.WHEEL_SPEED, N.VEHICLE_VELOCITY]
+    from_drive = N.GROUND_TRUTH not in types and N.WHEEL_SPEED not in types and N.DRIVE_STATE in types
+    needed += ([N.GROUND_TRUTH] if N.GROUND_TRUTH in types else
+               [N.DRIVE_STATE] if from_drive else [N.WHEEL_SPEED, N.VEHICLE_VELOCITY])
     arrays = bag.read(needed)
     contents = BagContents([], types, False, "")
     _require(contents, (N.TORQUE_COMMAND,), "the commands to evaluate")
@@ -135,10 +139,18 @@ def traces_in_bulk(path: str | Path, wheel_radius_m: float = 0.625,
         gt = arrays[N.GROUND_TRUTH]
         truth = Stream(gt.stamp_ns, _named_vector(gt))
     else:
-        _require(contents, (N.WHEEL_SPEED, N.VEHICLE_VELOCITY), "the slip, without ground_truth")
-        ws, vv = arrays[N.WHEEL_SPEED], arrays[N.VEHICLE_VELOCITY]
-        wheel = Stream(ws.stamp_ns, {"omega": _joint(ws, "velocity", axle)})
-        velocity = Stream(vv.stamp_ns, {"v": vv.fields["twist.linear.x"]})
+        if from_drive:  # one named vector per sample: the entries the separate topics would carry
+            ds = arrays[N.DRIVE_STATE]
+            entries = _named_vector(ds)
+            if "velocity_m_s" not in entries:
+                raise BagError(f"{path}: drive_state has no velocity_m_s entry (the slip, without ground_truth)")
+            wheel = Stream(ds.stamp_ns, {"omega": entries["wheel_speed_rad_s"]})
+            velocity = Stream(ds.stamp_ns, {"v": entries["velocity_m_s"]})
+        else:
+            _require(contents, (N.WHEEL_SPEED, N.VEHICLE_VELOCITY), "the slip, without ground_truth or drive_state")
+            ws, vv = arrays[N.WHEEL_SPEED], arrays[N.VEHICLE_VELOCITY]
+            wheel = Stream(ws.stamp_ns, {"omega": _joint(ws, "velocity", axle)})
+            velocity = Stream(vv.stamp_ns, {"v": vv.fields["twist.linear.x"]})
         v, has = velocity.on(wheel.stamps_ns, "v")
         keep = has & (np.abs(np.where(has, v, 0.0)) > 1e-6)
         omega, v = wheel.columns["omega"][keep], v[keep]
@@ -173,12 +185,13 @@ def traces_per_message(path: str | Path, wheel_radius_m: float = 0.625,
     from railslip_msgs_py.contract import messages as C
 
     contents = read_bag(path, (N.GROUND_TRUTH, N.CONTROLLER_STATE, N.TORQUE_COMMAND, N.DESIRED_SLIP,
-                               N.WHEEL_SPEED, N.VEHICLE_VELOCITY))
+                               N.WHEEL_SPEED, N.VEHICLE_VELOCITY, N.DRIVE_STATE))
     _require(contents, (N.TORQUE_COMMAND,), "the commands to evaluate")
     a = TraceAssembler()
     has_truth = N.GROUND_TRUTH in contents.topics
-    if not has_truth:
-        _require(contents, (N.WHEEL_SPEED, N.VEHICLE_VELOCITY), "the slip, without ground_truth")
+    from_drive = not has_truth and N.WHEEL_SPEED not in contents.topics and N.DRIVE_STATE in contents.topics
+    if not has_truth and not from_drive:
+        _require(contents, (N.WHEEL_SPEED, N.VEHICLE_VELOCITY), "the slip, without ground_truth or drive_state")
     wheel, velocity = {}, {}
     for topic, _, msg in contents.messages:
         stamp = C.stamp_ns(msg)
@@ -200,6 +213,11 @@ def traces_per_message(path: str | Path, wheel_radius_m: float = 0.625,
                 raise BagError(f"{path}: {exc}") from None
         elif topic == N.VEHICLE_VELOCITY:
             velocity[stamp] = float(msg.twist.linear.x)
+        elif topic == N.DRIVE_STATE and from_drive:
+            entries = C.named_vector_from_msg(msg)
+            wheel[stamp] = float(entries["wheel_speed_rad_s"])
+            if "velocity_m_s" in entries:
+                velocity[stamp] = float(entries["velocity_m_s"])
     if not has_truth:  # measured slip (4); forces unknown
         for stamp, omega in wheel.items():
             v = velocity.get(stamp)

@@ -22,6 +22,11 @@ from railslip_sim.evaluation.bag_evaluation import SENSOR_TOPICS
 def rerun(path: str | Path, values: dict, out: str | Path | None = None) -> dict:
     """Feed the bag's sensor streams into the law ``values`` describe; optionally write a new bag.
 
+    The inputs are the separate topics (wheel_speed, vehicle_velocity, motor_current, and
+    vehicle_acceleration, desired_slip where recorded) and/or drive_state (each offered as the node
+    offers it), plus traction_demand when ``demand.source`` is ``topic``; a bag without them is a
+    BagError naming what it lacks.
+
     The new bag holds the recorded sensor messages byte for byte (the recorded CDR, topic name,
     type and log time, copied, not decoded and re-serialised), plus the new torque_command and
     controller_state. Returns the new commands by stamp, the recorded ones (of the joint
@@ -32,6 +37,8 @@ def rerun(path: str | Path, values: dict, out: str | Path | None = None) -> dict
     decode = decoder()
     samples, recorded, sensor_types, sensor_names = [], {}, {}, {}
     axle = values["axle_joint"]
+    demand_topic = bool(values.get("demand.enabled")) and values.get("demand.source") == "topic"
+    inputs = SENSOR_TOPICS + (N.DRIVE_STATE,) + ((N.TRACTION_DEMAND,) if demand_topic else ())
     for msg in reader:
         short = msg.topic.rsplit("/", 1)[-1]
         if short == N.TORQUE_COMMAND:
@@ -40,20 +47,28 @@ def rerun(path: str | Path, values: dict, out: str | Path | None = None) -> dict
             except C.ContractError:
                 continue  # another axle's command
             recorded.setdefault(command.stamp_ns, command.value)
-        elif short in SENSOR_TOPICS:
+        elif short in inputs:
             decoded = decode(msg)
-            samples.append((C.stamp_ns(decoded), short == N.WHEEL_SPEED, short, decoded, msg))
+            # a drive_state carries the trigger (wheel speed): last within its stamp, as wheel_speed
+            samples.append((C.stamp_ns(decoded), short in (N.WHEEL_SPEED, N.DRIVE_STATE), short, decoded, msg))
             sensor_types[short], sensor_names[short] = msg.type, msg.topic
-    missing = [t for t in (N.WHEEL_SPEED, N.VEHICLE_VELOCITY, N.MOTOR_CURRENT) if t not in sensor_types]
+    separate = (N.WHEEL_SPEED, N.VEHICLE_VELOCITY, N.MOTOR_CURRENT)
+    missing = [] if N.DRIVE_STATE in sensor_types else [t for t in separate if t not in sensor_types]
+    if demand_topic and N.TRACTION_DEMAND not in sensor_types:
+        missing.append(f"{N.TRACTION_DEMAND} (demand.source: topic)")
     if missing:
         have = ", ".join(sorted({c.topic.rsplit("/", 1)[-1] for c in reader.channels.values()})) or "none"
-        raise BagError(f"the bag lacks {', '.join(missing)} (the controller's inputs); it has: {have}")
+        raise BagError(f"the bag lacks {', '.join(missing)} (the controller's inputs: {', '.join(separate)}, "
+                       f"or {N.DRIVE_STATE}); it has: {have}")
     core = ControllerCore({**values, "start_enabled": True})
+    drive_decoder = C.DriveStateDecoder()
     decoders = {N.WHEEL_SPEED: lambda m: C.wheel_speed_from_msg(m, axle),
                 N.VEHICLE_VELOCITY: C.vehicle_velocity_from_msg, N.MOTOR_CURRENT: C.motor_current_from_msg,
-                N.VEHICLE_ACCELERATION: C.vehicle_acceleration_from_msg, N.DESIRED_SLIP: C.desired_slip_from_msg}
+                N.VEHICLE_ACCELERATION: C.vehicle_acceleration_from_msg, N.DESIRED_SLIP: C.desired_slip_from_msg,
+                N.DRIVE_STATE: drive_decoder, N.TRACTION_DEMAND: lambda m: C.traction_demand_from_msg(m, axle)}
     writer = None
-    namespace = sensor_names[N.WHEEL_SPEED].rsplit("/", 1)[0]
+    trigger = N.WHEEL_SPEED if N.WHEEL_SPEED in sensor_names else N.DRIVE_STATE
+    namespace = sensor_names[trigger].rsplit("/", 1)[0]
     outputs = {N.TORQUE_COMMAND: f"{namespace}/{N.TORQUE_COMMAND}", N.CONTROLLER_STATE: f"{namespace}/{N.CONTROLLER_STATE}"}
     if out is not None:
         writer = BagWriter(out)
@@ -74,7 +89,8 @@ def rerun(path: str | Path, values: dict, out: str | Path | None = None) -> dict
             sample = decoders[short](decoded)
         except C.ContractError as exc:
             raise BagError(f"{msg.topic} at {msg.log_time_ns} ns: {exc}") from None
-        for step in core.offer(short, sample):
+        steps = core.offer_drive_state(sample) if short == N.DRIVE_STATE else core.offer(short, sample)
+        for step in steps:
             commands[step.stamp_ns] = step.command_nm
             if writer is not None:
                 writer.write(outputs[N.TORQUE_COMMAND], msg.log_time_ns, serialize_message(

@@ -118,3 +118,80 @@ def test_evaluate_reads_the_axle_by_joint_name(offline_bag, tmp_path):
     measured_slip = traces["wheel_speed_measured_rad_s"] * 0.625 / traces["velocity_measured_m_s"] - 1.0
     np.testing.assert_allclose(both["slip"], measured_slip, rtol=0, atol=1e-12)
     assert single["torque_command_nm"].size == both["torque_command_nm"].size
+
+
+def _as_drive_state_bag(bag, out, keep_truth: bool = True):
+    """The offline bag with its five sensor topics folded into one drive_state per sample (what
+    the simulator publishes with ``inputs: drive_state``), everything else copied."""
+    from rclpy.serialization import serialize_message
+
+    from railslip_msgs_py.bag.mcap_bag import decoder
+
+    decode = decoder()
+    reader = BagReader(bag)
+    writer = BagWriter(out)
+    for topic, (_, schema) in reader.scan_channels().items():
+        if topic.lstrip("/") not in SENSOR_TOPICS and (keep_truth or topic != "/ground_truth"):
+            writer.add_topic(topic, schema.name, [])
+    writer.add_topic("/drive_state", "sensor_msgs/msg/JointState", [])
+    readers = {"wheel_speed": C.wheel_speed_from_msg, "vehicle_velocity": C.vehicle_velocity_from_msg,
+               "vehicle_acceleration": C.vehicle_acceleration_from_msg,
+               "motor_current": C.motor_current_from_msg, "desired_slip": C.desired_slip_from_msg}
+    by_stamp, log_time = {}, {}
+    for m in reader:
+        short = m.topic.lstrip("/")
+        if short in readers:
+            sample = readers[short](decode(m))
+            by_stamp.setdefault(sample.stamp_ns, {})[short] = sample
+            log_time[sample.stamp_ns] = max(log_time.get(sample.stamp_ns, 0), m.log_time_ns)
+        elif keep_truth or m.topic != "/ground_truth":
+            writer.write(m.topic, m.log_time_ns, m.data)
+    for t, s in sorted(by_stamp.items()):
+        msg = C.drive_state_msg(t, s["wheel_speed"].value, s["vehicle_velocity"].value,
+                                s["vehicle_acceleration"].value, s["motor_current"].value,
+                                s["motor_current"].extra, s["desired_slip"].value, s["desired_slip"].extra)
+        writer.write("/drive_state", log_time[t], serialize_message(msg))
+    writer.close()
+    return out
+
+
+def test_rerun_of_a_drive_state_bag_reproduces_the_law(offline_bag, tmp_path):
+    """A run with ``inputs: drive_state`` records its inputs on drive_state alone (the recorder's
+    default topics hold it): the re-run feeds them as the node does and gets the same commands."""
+    law, values, traces, bag = offline_bag
+    drive_bag = _as_drive_state_bag(bag, tmp_path / "drive")
+    result = rerun(drive_bag, values, tmp_path / "rerun")
+    assert result["compared"] == traces["t_s"].size
+    assert result["max_difference_nm"] <= 1e-6, (law, result["max_difference_nm"])
+    copied = {m.topic for m in BagReader(tmp_path / "rerun")}
+    assert "/drive_state" in copied and "/wheel_speed" not in copied
+
+
+def test_evaluate_reads_the_measured_slip_from_drive_state(offline_bag, tmp_path):
+    """Without ground_truth the slip is the measured one (4), here from drive_state's entries."""
+    _, _, traces, bag = offline_bag
+    drive_bag = _as_drive_state_bag(bag, tmp_path / "drive", keep_truth=False)
+    evaluated, _ = traces_from_bag(drive_bag)
+    measured_slip = traces["wheel_speed_measured_rad_s"] * 0.625 / traces["velocity_measured_m_s"] - 1.0
+    np.testing.assert_allclose(evaluated["slip"], measured_slip, rtol=0, atol=1e-12)
+    np.testing.assert_array_equal(evaluated["torque_command_nm"], traces["torque_command_nm"])
+
+
+def test_rerun_names_the_inputs_a_bag_lacks(offline_bag, tmp_path):
+    from railslip_msgs_py.bag.mcap_bag import BagError
+
+    _, values, _, bag = offline_bag
+    empty = tmp_path / "no_inputs"
+    writer = BagWriter(empty)
+    reader = BagReader(bag)
+    for topic, (_, schema) in reader.scan_channels().items():
+        if topic.lstrip("/") not in SENSOR_TOPICS:
+            writer.add_topic(topic, schema.name, [])
+    for m in reader:
+        if m.topic.lstrip("/") not in SENSOR_TOPICS:
+            writer.write(m.topic, m.log_time_ns, m.data)
+    writer.close()
+    with pytest.raises(BagError, match="lacks wheel_speed, vehicle_velocity, motor_current.*drive_state"):
+        rerun(empty, values, None)
+    with pytest.raises(BagError, match="traction_demand"):  # the demand the law was limited by
+        rerun(bag, {**values, "demand.enabled": True, "demand.source": "topic"}, None)
