@@ -31,6 +31,7 @@
             <topic>motor_current</topic>
             <topic>desired_slip</topic>
             <topic>drive_state</topic>
+            <topic>traction_demand</topic>
             <topic>/clock</topic>
             <topic>/parameter_events</topic>
           </topics>
@@ -64,6 +65,7 @@
             <topic>motor_current</topic>
             <topic>desired_slip</topic>
             <topic>drive_state</topic>
+            <topic>traction_demand</topic>
             <topic>ground_truth</topic>
             <topic>/clock</topic>
             <topic>rosout</topic>
@@ -124,6 +126,8 @@
             <topic>vehicle_acceleration</topic>
             <topic>motor_current</topic>
             <topic>desired_slip</topic>
+            <topic>drive_state</topic>
+            <topic>traction_demand</topic>
             <topic>torque_command</topic>
             <topic>controller_state</topic>
             <topic>ground_truth</topic>

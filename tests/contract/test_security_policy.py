@@ -90,3 +90,42 @@ def test_the_policy_reader_resolves_names_as_sros2_does():
     assert _resolve("torque_command", "/axle_1", "n") == "/axle_1/torque_command"
     assert _resolve("~/enable", "/axle_1", "railslip_controller") == "/axle_1/railslip_controller/enable"
     assert _resolve("/clock", "/axle_1", "n") == "/clock"
+
+
+# each node module -> its profile: every topic constant the module uses is allowed there
+NODE_MODULES = {
+    ("/railslip/controller", "railslip_controller"): "railslip_control/ros/controller_node.py",
+    ("/railslip/simulator", "railslip_simulator"): "railslip_sim/ros/simulator_node.py",
+    ("/railslip/gateway", "railslip_can_gateway"): "railslip_msgs_py/ros/can_gateway_node.py",
+    ("/railslip/gateway", "railslip_ros2_control_adapter"): "railslip_msgs_py/ros/ros2_control_adapter.py",
+}
+TOPIC_CONSTANTS = {name: getattr(N, name) for name in dir(N)
+                   if name.isupper() and isinstance(getattr(N, name), str) and getattr(N, name) in N.TOPICS}
+
+
+def _fq(topic: str) -> str:
+    return topic if topic.startswith("/") else "/" + topic
+
+
+def test_every_topic_a_node_uses_is_in_its_profile():
+    """A topic missing from a profile is denied under Enforce: the node runs, the messages never
+    arrive (traction_demand was missing: the demand was stale for ever, the torque 0 N m)."""
+    table = rules()
+    for key, module in NODE_MODULES.items():
+        used = set(re.findall(r"\bC\.([A-Z_]+)\b", (REPO / module).read_text())) & set(TOPIC_CONSTANTS)
+        assert used, module
+        allowed = table[key].get(("publish", "ALLOW"), set()) | table[key].get(("subscribe", "ALLOW"), set())
+        missing = sorted(TOPIC_CONSTANTS[c] for c in used if _fq(TOPIC_CONSTANTS[c]) not in allowed)
+        assert not missing, f"{module} uses {missing}, not allowed in the profile {key}"
+
+
+def test_the_demand_and_the_recorder_topics_flow_where_the_nodes_send_them():
+    table = rules()
+    controller = table[("/railslip/controller", "railslip_controller")]
+    simulator = table[("/railslip/simulator", "railslip_simulator")]
+    assert _fq(N.TRACTION_DEMAND) in controller[("subscribe", "ALLOW")]
+    assert {_fq(N.TRACTION_DEMAND), _fq(N.DRIVE_STATE)} <= simulator[("publish", "ALLOW")]
+    from railslip_msgs_py.bag.node_parameters import DEFAULT_TOPICS
+
+    recorder = table[("/railslip/recorder", "railslip_recorder")]
+    assert {_fq(t) for t in DEFAULT_TOPICS} <= recorder[("subscribe", "ALLOW")]
