@@ -152,6 +152,23 @@ def test_rerun_reproduces_the_recorded_commands_and_writes_a_bag(recorded, tmp_p
                        "--set", "gains.k=-1.0"]) == 2
 
 
+def test_a_recorded_drive_state_run_is_in_the_bag_and_re_runs(tmp_path):
+    """The main job with ``inputs: drive_state`` and the recorder (its default topics): the run
+    starts (before, the recorder did not subscribe drive_state, the simulator waited for its third
+    subscriber for ever), the bag holds every drive_state, and the re-run reproduces the commands."""
+    doc = yaml.safe_load((CONFIG / "ep07_sec3.yaml").read_text())
+    doc["/**"]["ros__parameters"]["duration_s"] = 0.6  # past the metrics' 0.5 s transient
+    scenario = tmp_path / "scenario.yaml"
+    scenario.write_text(yaml.safe_dump(doc))
+    run_dir = tmp_path / "run"
+    run_ros(scenario, CONFIG / "ep07_theorem3.yaml", run_dir, domain_id=next_domain_id(), inputs="drive_state",
+            timeout_s=120.0)
+    counts = count_by_topic(run_dir / "bag")
+    assert counts["/drive_state"] == 600 and "/wheel_speed" not in counts, counts
+    result = rerun(run_dir / "bag", load_params_file(CONFIG / "ep07_theorem3.yaml"))
+    assert result["compared"] == 600 and result["max_difference_nm"] <= 1e-6
+
+
 def test_missing_topics_and_truncated_files_give_clear_errors(recorded, tmp_path, capsys):
     run_dir, _, _ = recorded
     only_clock = tmp_path / "only_clock"
