@@ -1,14 +1,14 @@
 # EP07 bogie, law "theorem3" tuned for sensor noise (issue 13; docs/tuning.md, "Lower loop gains
 # with c_mu's harmonic" and "The estimator's noise model and drift boost"): over
-# config/ep07_theorem3.yaml, K = 150, beta = 625, K_FT = 700, Gamma scaled by ~(150/400)^2, and c_mu's
+# config/ep07_theorem3.yaml, K = 150, beta = 550, K_FT = 700, Gamma scaled by ~(150/400)^2, and c_mu's
 # adapted 2 Hz harmonic (gains.harmonic_hz; beyond the paper: assumes the normal-force oscillation's
 # frequency is known). Estimator kalman_oscillator (the oscillation in its force model) with the
 # wheel-speed reading's std 0.2 % of |omega| (+ 0.005 rad/s), T_N's error 50 N m a sample, F_0
 # drift 100 N/sqrt(s), raised by up to 30x while the omega innovations are too large
 # (estimator.innovation_window_s = 50 ms) and to 30 exp(-t/0.3 s) x after each (re)start
 # (estimator.start_boost), when the law pulls the slip to s_d.
-# 0.2 % white noise on omega and v: RMS 0.0011, command at the limit 0.1 %,
-# torque TV 16.9 MN m = 9.2x the clean run's 1.83 (seeds 1-3: RMS 0.0009-0.0010, 0.0 %, 9.1-9.3x;
+# 0.2 % white noise on omega and v: RMS 0.0012, command at the limit 0.1 %,
+# torque TV 15.2 MN m = 7.2x the clean run's 2.10 (seeds 1-3: RMS 0.0010-0.0011, 0.0 %, 7.0-7.3x;
 # shipped file: 0.0041, 76 %, 47x).
 # Braking started at 6 m/s loses the slip with K = 150 (the open-loop pole grows like 1/v): K is
 # scheduled as K (10/v)^2 below 10 m/s (gains.k_reference_speed_m_s). Not the default file: the
@@ -21,8 +21,10 @@
 #   python -m railslip_sim.tools.tune --law theorem3 --base config/noise/ep07_theorem3.yaml --set estimator.wheel_speed_noise_rad_s=0.005 estimator.wheel_speed_noise_relative=0.002 estimator.adhesion_force_drift_n=1000 estimator.innovation_window_s=0.05 gains.beta=625 gains.k_ft=700 --jobs 2 --write config/noise/ep07_theorem3.yaml
 # then (cost 15.503: with F_0 drift 200, T_N error 200 N m):
 #   python -m railslip_sim.tools.tune --law theorem3 --base config/noise/ep07_theorem3.yaml --set estimator.adhesion_force_drift_n=200 estimator.start_boost=30 estimator.start_boost_s=0.3 --jobs 2 --write config/noise/ep07_theorem3.yaml
-# tuned by railslip_sim.tools.tune (docs/tuning.md), cost 21.539:
+# then (cost 21.539: with beta 625):
 #   python -m railslip_sim.tools.tune --law theorem3 --base config/noise/ep07_theorem3.yaml --set estimator.adhesion_force_drift_n=100 estimator.start_boost=30 estimator.torque_noise_nm=50 --jobs 2 --write config/noise/ep07_theorem3.yaml
+# tuned by railslip_sim.tools.tune (docs/tuning.md), cost 14.736:
+#   python -m railslip_sim.tools.tune --law theorem3 --base config/noise/ep07_theorem3.yaml --set gains.beta=550 --jobs 2 --write config/noise/ep07_theorem3.yaml
 /**:
   ros__parameters:
     base_params_file: ep07_theorem3.yaml
@@ -32,7 +34,7 @@
       harmonic_phase_lead_rad: 1.4
       gamma_harmonic: 3.0
       k: 150.0
-      beta: 625.0
+      beta: 550.0
       k_ft: 700.0
       k_reference_speed_m_s: 10.0
     estimator:
