@@ -5,7 +5,9 @@
 # torque from now ends the wheel's fall near the recovery reference;
 # it hands back through the peak seeker and ramps back to s_d when the rail gets better).
 # Beyond the paper: docs/adhesion_loss.md.
-# The gains are those of ep07_theorem3.yaml (tau = 0.3 s drive, tau_0 = 0.2 s).
+# The gains are those of the base file ep07_controller.yaml (Gamma [30, 3, 3], tau_0 = 0.2 s, for a
+# tau = 0.3 s drive) and there is no estimation stage: not ep07_theorem3.yaml's Gamma(c_mu) 45 and
+# Kalman filter (the figures of docs/adhesion_loss.md were measured with these).
 /**:
   ros__parameters:
     base_params_file: ep07_controller.yaml
