@@ -28,7 +28,8 @@ CONTROLLER_STATE_FIELDS = (
     "est_wheel_speed_rad_s", "est_velocity_m_s", "est_accel_m_s2", "est_slip", "est_slip_rate_1_s",
     "est_adhesion_force_n", "est_status",
     # the re-adhesion supervisor (railslip_control.supervision.readhesion): s_d as requested (desired_slip
-    # is what the law tracked), its state (0 off, 1 normal, 2 recovering, 3 holding, 4 ramping), trips
+    # is what the law tracked), its state (0 off, 1 normal, 2 recovering, 3 holding, 4 ramping, 5 seeking:
+    # readhesion.STATE_CODES), trips
     "requested_slip", "supervisor_state", "supervisor_trips",
 )
 GROUND_TRUTH_FIELDS = (
