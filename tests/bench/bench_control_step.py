@@ -112,9 +112,10 @@ def main() -> None:
     for kind, extra in (("none", {}), ("kalman", {}), ("kalman", {"estimator.accel_noise_m_s2": 0.05}),
                         ("kalman_oscillator", {}),
                         ("kalman_oscillator", {"estimator.innovation_window_s": 0.05,
-                                               "estimator.wheel_speed_noise_relative": 0.002})):
+                                               "estimator.wheel_speed_noise_relative": 0.002,
+                                               "estimator.start_boost": 30.0})):
         est_ns, pi_ns = estimator_lockstep({**values, "estimator.type": kind, **extra})
-        label = f"estimator {kind}" + (" + boost, rel." if "estimator.innovation_window_s" in extra
+        label = f"estimator {kind}" + (" + boosts, rel." if "estimator.innovation_window_s" in extra
                                        else " + accel" if extra else "")
         print(f"{label:<28}{est_ns / 1e3:>10.2f}{pi_ns / 1e3:>10.2f}{est_ns / pi_ns:>8.2f}")
 
