@@ -123,3 +123,14 @@ def test_the_noise_tuned_gains_brake_from_6_m_s_only_with_the_speed_scheduled_k(
     after = traces["t_s"] >= 0.5
     assert np.max(np.abs(traces["slip"][after])) < 0.15
     assert np.max(np.abs(fixed["slip"][after])) > 1.0
+
+
+def test_two_tenths_percent_noise_theorem6_overlay():
+    """config/noise/ep07_theorem6.yaml on the 0.2 % row: RMS 0.0011, at the limit 0.0 %, TV 8.5x the
+    clean run (measured; the previous round's overlay 0.0016, 4.2 %, 28.5x); clean RMS 0.0002."""
+    tuned = noise_tuned("theorem6")
+    traces, m, _ = run_case("theorem6", "suite/noise/white_both_0p2.yaml", controller=tuned)
+    clean_traces, clean, _ = run_case("theorem6", controller=tuned)
+    assert m.rms_slip_error <= 0.0016 and saturated_fraction(traces) <= 0.01
+    assert total_variation_ratio(traces, clean_traces) <= 10.0
+    assert clean.rms_slip_error <= 0.0005 and clean.adhesion_utilisation >= 0.999
