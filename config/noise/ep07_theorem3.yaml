@@ -4,11 +4,11 @@
 # adapted 2 Hz harmonic (gains.harmonic_hz; beyond the paper: assumes the normal-force oscillation's
 # frequency is known). Estimator kalman_oscillator (the oscillation in its force model) with the
 # wheel-speed reading's std 0.2 % of |omega| (+ 0.005 rad/s), T_N's error 50 N m a sample, F_0
-# drift 100 N/sqrt(s) (the oscillation's two states 50), raised by up to 30x while the omega innovations are too large
+# drift 100 N/sqrt(s), raised by up to 30x while the omega innovations are too large
 # (estimator.innovation_window_s = 50 ms) and to 30 exp(-t/0.3 s) x after each (re)start
 # (estimator.start_boost), when the law pulls the slip to s_d.
-# 0.2 % white noise on omega and v: RMS 0.0009, command at the limit 0.0 %,
-# torque TV 10.5 MN m = 5.1x the clean run's 2.05 (seeds 1-3: RMS 0.0008-0.0009, 0.0 %, 5.0-5.2x;
+# 0.2 % white noise on omega and v: RMS 0.0012, command at the limit 0.1 %,
+# torque TV 15.2 MN m = 7.2x the clean run's 2.10 (seeds 1-3: RMS 0.0010-0.0011, 0.0 %, 7.0-7.3x;
 # shipped file: 0.0041, 76 %, 47x).
 # Braking started at 6 m/s loses the slip with K = 150 (the open-loop pole grows like 1/v): K is
 # scheduled as K (10/v)^2 below 10 m/s (gains.k_reference_speed_m_s). Not the default file: the
@@ -23,10 +23,8 @@
 #   python -m railslip_sim.tools.tune --law theorem3 --base config/noise/ep07_theorem3.yaml --set estimator.adhesion_force_drift_n=200 estimator.start_boost=30 estimator.start_boost_s=0.3 --jobs 2 --write config/noise/ep07_theorem3.yaml
 # then (cost 21.539: with beta 625):
 #   python -m railslip_sim.tools.tune --law theorem3 --base config/noise/ep07_theorem3.yaml --set estimator.adhesion_force_drift_n=100 estimator.start_boost=30 estimator.torque_noise_nm=50 --jobs 2 --write config/noise/ep07_theorem3.yaml
-# then (cost 14.736: with the oscillator drift at 300):
+# tuned by railslip_sim.tools.tune (docs/tuning.md), cost 14.736:
 #   python -m railslip_sim.tools.tune --law theorem3 --base config/noise/ep07_theorem3.yaml --set gains.beta=550 --jobs 2 --write config/noise/ep07_theorem3.yaml
-# tuned by railslip_sim.tools.tune (docs/tuning.md), cost 7.694:
-#   python -m railslip_sim.tools.tune --law theorem3 --base config/noise/ep07_theorem3.yaml --set estimator.oscillation_drift_n=50 --jobs 2 --write config/noise/ep07_theorem3.yaml
 /**:
   ros__parameters:
     base_params_file: ep07_theorem3.yaml
@@ -42,7 +40,7 @@
     estimator:
       type: kalman_oscillator
       adhesion_force_drift_n: 100.0
-      oscillation_drift_n: 50.0
+      oscillation_drift_n: 300.0
       oscillation_hz: 2.0
       wheel_speed_noise_rad_s: 0.005
       wheel_speed_noise_relative: 0.002
