@@ -198,3 +198,26 @@ def test_every_path_a_doc_names_exists(page):
         assert (REPO / path.rstrip("/")).exists(), f"{page} names {path}, which does not exist"
         if test:
             assert f"def {test}(" in (REPO / path).read_text(), f"{page} names {path}::{test}, which does not exist"
+
+
+def test_the_layout_map_names_every_module_and_config_folder():
+    """docs/layout.md's rooms name every module of the three packages (in its room's row), every
+    config/ subfolder and every launch file: a newcomer finds a file from the map."""
+    text = (DOCS / "layout.md").read_text()
+    rows = {m.group(1): m.group(0) for m in re.finditer(r"^\| `([^`]+)`[^|]*\|.*$", text, re.M)}
+    missing = []
+    for package in ("railslip_control", "railslip_sim", "railslip_msgs_py"):
+        for module in sorted((REPO / package).rglob("*.py")):
+            if module.name == "__init__.py":
+                continue
+            room = module.parent.relative_to(REPO).as_posix() + "/"
+            row = rows.get(room, "")
+            if f"`{module.name}`" not in row and f"`{module.relative_to(REPO).as_posix()}`" not in text:
+                missing.append(module.relative_to(REPO).as_posix())
+    for folder in sorted(p for p in (REPO / "config").iterdir() if p.is_dir()):
+        if f"config/{folder.name}/" not in text:
+            missing.append(f"config/{folder.name}/")
+    for launch in sorted((REPO / "launch").glob("*.launch.py")):
+        if launch.name not in text:
+            missing.append(f"launch/{launch.name}")
+    assert not missing, f"docs/layout.md does not name {missing}"
