@@ -108,7 +108,7 @@ def test_every_config_and_launch_file_is_installed_with_its_folder(colcon_instal
 
 
 def test_installed_suite_finds_every_scenario(colcon_install, tmp_path):
-    """`ros2 run railslip suite --list` from the install loads the same nine scenarios (and every
+    """`ros2 run railslip suite --list` from the install loads the same scenarios (and every
     law file) the source tree has, from share/railslip/config."""
     from railslip_sim.evaluation.suite import LAWS, scenarios
 
