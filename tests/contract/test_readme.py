@@ -33,7 +33,7 @@ README_MAX_BYTES = 12 * 1024
 RUN_HERE = ("bash .ci/main.sh", "bash .ci/test.sh", ".venv/bin/python -m ")
 # Setting up a ROS workspace: what they do is the packaging tier's colcon build
 # (tests/packaging/test_packaging.py); nothing here can run rosdep or source /opt/ros.
-WORKSPACE = ("mkdir", "cd", "source", "rosdep", "colcon", "git")
+WORKSPACE = ("mkdir", "cd", "source", "rosdep", "colcon", "git", "pip")
 INSTALLED_SHARE = "install/railslip/share/railslip/"
 
 
@@ -125,6 +125,12 @@ def test_parameter_tables_match_the_declarations(node):
     for row in parameter_tables()[node].splitlines()[2:]:
         assert row in section, (f"docs/parameters.md, {node}, is stale (regenerate: python -m "
                                 f"railslip_sim.tools.parameter_docs): {row}")
+
+
+def test_the_readme_lists_every_executable():
+    text = readme_text()
+    listed = set(re.findall(r"`(\w+)`", text.split("Executables:", 1)[1].split("\n\n", 1)[0]))
+    assert console_scripts() <= listed, f"README's executables lack {sorted(console_scripts() - listed)}"
 
 
 def test_readme_commands_and_ci_entry_point():
