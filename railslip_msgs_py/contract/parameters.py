@@ -138,15 +138,17 @@ def range_text(s: ParamSpec) -> str:
     return rng
 
 
-def markdown_table(specs: tuple[ParamSpec, ...]) -> str:
-    """A node's parameter table in markdown (docs/parameters.md shows one per node)."""
-    rows = ["| name | default | unit | range | meaning |", "|---|---|---|---|---|"]
+def markdown_table(specs: tuple[ParamSpec, ...], name_of=None, name_header: str = "name") -> str:
+    """A node's parameter table in markdown (docs/parameters.md shows one per node); ``name_of``
+    (spec -> str) shows another name than the parameter's (a command-line flag)."""
+    rows = [f"| {name_header} | default | unit | range | meaning |", "|---|---|---|---|---|"]
     for s in specs:
         default = list(s.default) if isinstance(s.default, tuple) else s.default
         if isinstance(default, bool):
             default = str(default).lower()
         ro = " (read-only)" if s.read_only else ""
-        rows.append(f"| `{s.name}` | {default} | {s.unit} | {range_text(s)} | {s.description}{ro} |")
+        name = s.name if name_of is None else name_of(s)
+        rows.append(f"| `{name}` | {default} | {s.unit} | {range_text(s)} | {s.description}{ro} |")
     return "\n".join(rows)
 
 

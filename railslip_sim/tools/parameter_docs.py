@@ -10,7 +10,7 @@ from __future__ import annotations
 import sys
 
 from railslip_control.runtime.parameters import CONTROLLER_PARAMETERS
-from railslip_msgs_py.bag.node_parameters import PLAYER_OPTIONS, RECORDER_PARAMETERS
+from railslip_msgs_py.bag.node_parameters import PLAYER_OPTIONS, RECORDER_PARAMETERS, option_flag
 from railslip_msgs_py.contract.parameters import markdown_table
 from railslip_sim.scenarios.loader import SIMULATOR_PARAMETERS
 
@@ -23,15 +23,21 @@ TABLES = (
 )
 
 
+def _table(node: str, specs) -> str:
+    if node == "railslip_player":  # command-line options: shown as the flags a user types
+        return markdown_table(specs, name_of=option_flag, name_header="option")
+    return markdown_table(specs)
+
+
 def tables() -> dict[str, str]:
     """{node: its markdown table}."""
-    return {node: markdown_table(specs) for node, _, specs in TABLES}
+    return {node: _table(node, specs) for node, _, specs in TABLES}
 
 
 def main(argv: list[str] | None = None) -> int:
     """Print the tables (with their headings), to paste into docs/parameters.md."""
     for node, what, specs in TABLES:
-        print(f"## {node}\n\n{what}\n\n{markdown_table(specs)}\n")
+        print(f"## {node}\n\n{what}\n\n{_table(node, specs)}\n")
     return 0
 
 
