@@ -99,8 +99,8 @@ class HotLoop:
     ``grace_s`` after it is due does it run without one (inputs stopped: the watchdog tick is at
     most ``grace_s`` late). The executor is polled every ``executor_period_s`` (services answer
     within it), not every tick. :meth:`run` returns when the
-    future ``stop`` is done (a signal handler sets it: the wait lasts at most ``period_s``, so a
-    signal is acted on within it); it raises ExternalShutdownException when the context is shut down.
+    future ``stop`` is done (a signal handler sets it: the wait lasts at most ``period_s`` +
+    ``grace_s``, so a signal is acted on within it); it raises ExternalShutdownException when the context is shut down.
 
     The hot subscriptions must be in :class:`HotCallbackGroup` (the executor would wait on them
     too otherwise); the /clock one stays in its group (taken by whichever loop comes first, each
@@ -123,6 +123,7 @@ class HotLoop:
         self.served = 0  # executor callbacks served
         self.waits = 0  # waits on the hot wait set
         self.empty_waits = 0  # ... that handed over no message (timeouts, or a message another took)
+        self.last_hot = 0  # input messages (not /clock) the last wait handed over
         self._wait_set = None
         self._held: tuple = ()
         self._clock_subs: list = []
@@ -146,6 +147,7 @@ class HotLoop:
         """Wait at most ``timeout_ns`` for a hot message; handle every one queued. Returns how many."""
         if not self.node.context.ok():
             raise ExternalShutdownException()
+        self.last_hot = 0
         subs = tuple(self.subscriptions()) + tuple(self._clock_subs)
         if subs != self._held:  # a transition created or destroyed inputs: a wait set of the new size
             self._wait_set = _rclpy.WaitSet(len(subs), 0, 0, 0, 0, 0, self.node.context.handle) if subs else None
@@ -166,8 +168,13 @@ class HotLoop:
             self._held = ()
             return 0
         self.waits += 1
-        n = sum(self._take_all(sub) for sub in ready)
+        n = hot = 0
+        for sub in ready:
+            k = self._take_all(sub)
+            n += k
+            hot += k if sub.topic_name != "/clock" else 0
         self.empty_waits += n == 0
+        self.last_hot = hot  # /clock alone is not a sample answered (ready_to_serve)
         return n
 
     def _take_all(self, sub) -> int:
@@ -193,11 +200,11 @@ class HotLoop:
     def due(self) -> bool:
         return time.monotonic_ns() >= self._next_ns
 
-    def ready_to_serve(self, took: int) -> bool:
-        """Whether the due work runs now, after a wait that took ``took`` hot messages: right
-        after a message, or ``grace_s`` after it fell due when none came."""
+    def ready_to_serve(self) -> bool:
+        """Whether the due work runs now: right after a wait that handed over an input message
+        (not /clock alone), or ``grace_s`` after it fell due when none came."""
         now = time.monotonic_ns()
-        return now >= self._next_ns and (took > 0 or now >= self._next_ns + self.grace_ns)
+        return now >= self._next_ns and (self.last_hot > 0 or now >= self._next_ns + self.grace_ns)
 
     def _wait_ns(self, now_ns: int) -> int:
         """The wait's timeout: until the work falls due, or (due already) until its grace ends."""
@@ -227,14 +234,14 @@ class HotLoop:
     def run(self, stop) -> None:
         """Until ``stop`` is done; raises ExternalShutdownException when the context goes down."""
         while not stop.done():
-            took = self.wait_once(self._wait_ns(time.monotonic_ns()))
-            if self.ready_to_serve(took) and not stop.done():
+            self.wait_once(self._wait_ns(time.monotonic_ns()))
+            if self.ready_to_serve() and not stop.done():
                 self.serve()
 
     def run_until(self, deadline_ns: int) -> None:
         """Handle hot messages (and the period's work when due) until ``deadline_ns`` of
         ``time.monotonic_ns()``: the wait ends at the deadline, not at the next message after it."""
         while (left := deadline_ns - (now := time.monotonic_ns())) > 0:
-            took = self.wait_once(min(left, max(0, self._wait_ns(now))))
-            if self.ready_to_serve(took):
+            self.wait_once(min(left, max(0, self._wait_ns(now))))
+            if self.ready_to_serve():
                 self.serve()
