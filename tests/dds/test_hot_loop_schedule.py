@@ -1,0 +1,108 @@
+# SPDX-License-Identifier: Apache-2.0
+"""When the hot loop does its period's work (railslip_msgs_py/ros/hot_path.py): right after an
+input sample, or ``grace_s`` after it fell due when none comes; /clock alone is not an input; the
+executor (0.2-0.3 ms a poll here) is polled every ``executor_period_s``, not every tick. Judged on
+the loop's own deadlines (set in the test), not on wall-time bounds."""
+
+import time
+
+import pytest
+import rclpy
+from rclpy.executors import SingleThreadedExecutor
+from ros_harness import next_domain_id
+
+from railslip_msgs_py.ros.hot_path import HotLoop
+
+
+@pytest.fixture
+def loop():
+    context = rclpy.Context()
+    rclpy.init(context=context, domain_id=next_domain_id())
+    node = rclpy.create_node("hot_loop_schedule", context=context)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+    ticks, polls = [], []
+    hot = HotLoop(node, executor, lambda: (), 0.01, on_period=lambda: ticks.append(time.monotonic_ns()),
+                  grace_s=0.002, executor_period_s=0.05)
+    poll = executor.wait_for_ready_callbacks
+
+    def counted(*args, **kwargs):
+        polls.append(time.monotonic_ns())
+        return poll(*args, **kwargs)
+
+    executor.wait_for_ready_callbacks = counted
+    yield hot, ticks, polls
+    executor.shutdown()
+    node.destroy_node()
+    rclpy.shutdown(context=context)
+
+
+def test_due_work_waits_for_a_sample_within_its_grace(loop):
+    hot, _, _ = loop
+    now = time.monotonic_ns()
+    hot._next_ns = now - 1_000_000  # due 1 ms ago, within the 2 ms grace
+    hot.last_hot = 0
+    assert not hot.ready_to_serve()  # no sample yet: wait for it
+    assert 0 < hot._wait_ns(time.monotonic_ns()) <= 1_000_000  # ... until the grace ends
+    hot.last_hot = 1
+    assert hot.ready_to_serve()  # a sample just answered: now
+    hot._next_ns = now - 3_000_000  # due 3 ms ago: past the grace, with or without a sample
+    hot.last_hot = 0
+    assert hot.ready_to_serve()
+    hot._next_ns = time.monotonic_ns() + 5_000_000  # not due: never
+    hot.last_hot = 1
+    assert not hot.ready_to_serve()
+    assert 4_000_000 < hot._wait_ns(time.monotonic_ns()) <= 5_000_000
+
+
+def test_the_executor_is_polled_every_executor_period_not_every_tick(loop):
+    hot, ticks, polls = loop
+    for _ in range(5):  # five due ticks in a row
+        hot._next_ns = time.monotonic_ns()
+        hot.serve()
+    assert len(ticks) == 5 and len(polls) == 1  # the first tick polled it; the next poll is 50 ms away
+    hot._next_executor_ns = time.monotonic_ns()  # its period has passed
+    hot._next_ns = time.monotonic_ns()
+    hot.serve()
+    assert len(ticks) == 6 and len(polls) == 2
+
+
+def test_clock_alone_is_not_a_sample_answered():
+    """The hot loop also takes /clock (use_sim_time): a wait that handed over /clock alone leaves
+    the due work waiting for the input sample that follows it."""
+    from rosgraph_msgs.msg import Clock
+    from std_msgs.msg import Float64
+
+    from railslip_msgs_py.ros.hot_path import HotCallbackGroup
+
+    context = rclpy.Context()
+    rclpy.init(context=context, domain_id=next_domain_id())
+    try:
+        node = rclpy.create_node("hot_loop_clock", context=context)
+        source = rclpy.create_node("hot_loop_source", context=context)
+        got = []
+        node.create_subscription(Clock, "/clock", lambda m: got.append("clock"), 10)
+        sub = node.create_subscription(Float64, "hot_input", lambda m: got.append("input"), 10,
+                                       callback_group=HotCallbackGroup())
+        executor = SingleThreadedExecutor(context=context)
+        executor.add_node(node)
+        hot = HotLoop(node, executor, lambda: (sub,), 0.01)
+        clock_pub = source.create_publisher(Clock, "/clock", 10)
+        input_pub = source.create_publisher(Float64, "hot_input", 10)
+        end = time.monotonic() + 10.0
+        while (clock_pub.get_subscription_count() < 1 or input_pub.get_subscription_count() < 1) and \
+                time.monotonic() < end:
+            time.sleep(0.01)
+        clock_pub.publish(Clock())
+        while "clock" not in got and time.monotonic() < end:
+            hot.wait_once(100_000_000)
+        assert got == ["clock"] and hot.last_hot == 0
+        input_pub.publish(Float64(data=1.0))
+        while "input" not in got and time.monotonic() < end:
+            hot.wait_once(100_000_000)
+        assert got == ["clock", "input"] and hot.last_hot == 1
+        executor.shutdown()
+        node.destroy_node()
+        source.destroy_node()
+    finally:
+        rclpy.shutdown(context=context)
