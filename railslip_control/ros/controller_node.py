@@ -57,7 +57,7 @@ from std_srvs.srv import SetBool
 from railslip_control.paths import config_dir
 from railslip_control.runtime import parameters as P
 from railslip_control.runtime.core import ControllerCore, VehicleStage
-from railslip_control.runtime.realtime import SchedulingError, apply_scheduling
+from railslip_control.runtime.realtime import SchedulingError, apply_scheduling, hold_cpu_latency
 from railslip_msgs_py.contract import messages as C
 from railslip_msgs_py.ros.hot_path import (
     NO_TYPE_DESCRIPTION_SERVICE,
@@ -95,6 +95,9 @@ class ControllerNode(LifecycleNode):
         self._clock_handle = self.get_clock().handle  # the node clock (ROS time; sim time follows use_sim_time)
         try:
             applied = apply_scheduling(int(self.values["realtime.sched_fifo_priority"]), int(self.values["realtime.cpu"]))
+            self._cpu_latency_fd = hold_cpu_latency(int(self.values["realtime.cpu_dma_latency_us"]))
+            if self._cpu_latency_fd is not None:
+                applied.append(f"CPU wake-up latency <= {self.values['realtime.cpu_dma_latency_us']} us (PM QoS)")
         except SchedulingError as exc:
             raise SystemExit(str(exc)) from None
         if applied:

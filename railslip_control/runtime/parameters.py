@@ -291,6 +291,10 @@ CONTROLLER_PARAMETERS: tuple[ParamSpec, ...] = (
        "default; needs CAP_SYS_NICE or an rtprio limit, else the node exits saying so)", lo=0, hi=99, read_only=True),
     _p("realtime.cpu", -1, "-", "pin the controller process to this CPU (-1 = off, the default)", lo=-1, hi=1023,
        read_only=True),
+    _p("realtime.cpu_dma_latency_us", -1, "us", "ask Linux's PM QoS (/dev/cpu_dma_latency) for at most this CPU wake-up latency while "
+       "the node runs (-1 = off, the default; 0: idle CPUs poll instead of halting, a halted vCPU of a VM "
+       "takes 0.1-0.2 ms to wake; needs write access to /dev/cpu_dma_latency, else the node exits saying so)",
+       lo=-1, hi=2_000_000_000, read_only=True),
     _p("hot_loop", True, "-", "wait on the input subscriptions (and /clock) alone and serve services, the "
        "diagnostics timer and the watchdog tick between samples every 10 ms (railslip_msgs_py/ros/hot_path.py; "
        "about half the CPU per sample); false: rclpy's SingleThreadedExecutor for everything", read_only=True),

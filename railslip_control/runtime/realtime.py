@@ -7,6 +7,8 @@ time. Pure Python (no rclpy): the controller node and the simulator node both us
   (``/etc/security/limits.conf``: ``@realtime - rtprio 90``, then log in again as a member of
   the group); without it the kernel says EPERM and :class:`SchedulingError` says so, with the fix.
   CPU affinity needs no privilege; a CPU that does not exist or is not allowed is an error too.
+- :func:`hold_cpu_latency`: optional PM QoS request (``/dev/cpu_dma_latency``) that keeps idle
+  CPUs from halting while the node runs; off by default, needs write access to that file.
 - :class:`LoopStats`: tick lateness against the ideal wall-clock grid, overruns (whole periods
   missed), and for every published sample whether its answer (the command with its stamp) came
   before the next tick, with the sample -> command latency (p50, p90, p99 and p99.9: at 1 kHz the
@@ -16,6 +18,7 @@ time. Pure Python (no rclpy): the controller node and the simulator node both us
 from __future__ import annotations
 
 import os
+import struct
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -66,6 +69,31 @@ def apply_scheduling(fifo_priority: int = 0, cpu: int = -1) -> list[str]:
             _for_thread(os.sched_setscheduler, tid, os.SCHED_FIFO, os.sched_param(fifo_priority))
         applied.append(f"SCHED_FIFO priority {fifo_priority} ({len(threads)} threads)")
     return applied
+
+
+CPU_DMA_LATENCY = "/dev/cpu_dma_latency"  # Linux PM QoS: the CPU wake-up latency this process can take
+
+
+def hold_cpu_latency(latency_us: int, path: str = CPU_DMA_LATENCY) -> int | None:
+    """Ask Linux's PM QoS for at most ``latency_us`` of CPU wake-up latency (-1 = leave it; the
+    request holds while the returned file descriptor is open: keep it for the process's life).
+    With 0 the idle CPUs poll instead of entering a halt state; on a VM a halted vCPU takes
+    0.1-0.2 ms to wake, which a 1 kHz loop that sleeps between samples pays twice a round trip
+    (docs/benchmarks.md). Returns the descriptor, or None when off."""
+    if latency_us < 0:
+        return None
+    try:
+        fd = os.open(path, os.O_WRONLY)
+    except PermissionError:
+        raise SchedulingError(
+            f"CPU wake-up latency {latency_us} us: {path} is not writable for this user; run as root or "
+            f"give a group write access (udev rule: KERNEL==\"cpu_dma_latency\", GROUP=\"realtime\", "
+            f"MODE=\"0660\"), or set realtime.cpu_dma_latency_us to -1 (the default)") from None
+    except FileNotFoundError:
+        raise SchedulingError(f"CPU wake-up latency {latency_us} us: {path} does not exist (Linux PM QoS "
+                              "needed); set realtime.cpu_dma_latency_us to -1 (the default)") from None
+    os.write(fd, struct.pack("i", int(latency_us)))
+    return fd
 
 
 def _for_thread(call, tid: int, *args) -> None:

@@ -38,7 +38,7 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 
 from railslip_control.models.motor_torque import CurrentToTorque
-from railslip_control.runtime.realtime import LoopStats, SchedulingError, apply_scheduling
+from railslip_control.runtime.realtime import LoopStats, SchedulingError, apply_scheduling, hold_cpu_latency
 from railslip_msgs_py.contract import messages as C
 from railslip_msgs_py.ros.hot_path import (
     NO_TYPE_DESCRIPTION_SERVICE,
@@ -160,6 +160,9 @@ class SimulatorNode(Node):
         self._slip_sq, self._slip_n = 0.0, 0
         try:
             applied = apply_scheduling(int(values["realtime.sched_fifo_priority"]), int(values["realtime.cpu"]))
+            self._cpu_latency_fd = hold_cpu_latency(int(values["realtime.cpu_dma_latency_us"]))
+            if self._cpu_latency_fd is not None:
+                applied.append(f"CPU wake-up latency <= {values['realtime.cpu_dma_latency_us']} us (PM QoS)")
         except SchedulingError as exc:
             raise SystemExit(str(exc)) from None
         if applied:

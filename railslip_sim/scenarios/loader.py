@@ -82,6 +82,10 @@ NODE_PARAMETERS: tuple[ParamSpec, ...] = (
     param("realtime.sched_fifo_priority", 0, "-", "SCHED_FIFO priority of this process (1..99; 0: off; needs "
           "CAP_SYS_NICE or an rtprio limit, else a clear error)", lo=0, hi=99, read_only=True),
     param("realtime.cpu", -1, "-", "pin this process to this CPU (-1: off)", lo=-1, read_only=True),
+    param("realtime.cpu_dma_latency_us", -1, "us", "ask Linux's PM QoS (/dev/cpu_dma_latency) for at most this CPU wake-up latency while "
+          "the node runs (-1 = off, the default; 0: idle CPUs poll instead of halting, a halted vCPU of a VM "
+          "takes 0.1-0.2 ms to wake; needs write access to /dev/cpu_dma_latency, else the node exits saying so)",
+          lo=-1, hi=2_000_000_000, read_only=True),
     param("realtime.catch_up", True, "-", "a tick late by whole periods advances the plant by each of them (a plant "
           "does not wait); false: by one period, so that stalls of this process slow its sim time instead "
           "(tests of the node chain on a loaded machine)", read_only=True),

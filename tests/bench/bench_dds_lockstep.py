@@ -360,6 +360,7 @@ LEAN_CTL, LEAN_SIM = ("state_publish_every:=10",), ("clock_publish_every:=10",) 
 FIFO_CTL, FIFO_SIM = ("realtime.sched_fifo_priority:=50", "realtime.cpu:=1"), ("realtime.sched_fifo_priority:=50",
                                                                               "realtime.cpu:=0")
 PIN_CTL, PIN_SIM = ("realtime.cpu:=1",), ("realtime.cpu:=0",)
+DMA = ("realtime.cpu_dma_latency_us:=0",)  # idle CPUs poll instead of halting (PM QoS; needs root or the file's group)
 LOCKSTEP = (("separate topics", "separate", "separate", (), ()),
             ("drive_state", "drive_state", "drive_state", (), ()),
             ("drive_state, /clock + controller_state every 10th", "drive_state", "lean", LEAN_CTL, LEAN_SIM),
@@ -367,7 +368,9 @@ LOCKSTEP = (("separate topics", "separate", "separate", (), ()),
              LEAN_SIM),
             ("... lean, pinned (controller CPU 1, simulator CPU 0)", "drive_state", "lean", LEAN_CTL + PIN_CTL,
              LEAN_SIM + PIN_SIM),
-            ("... lean, SCHED_FIFO 50 + pinned", "drive_state", "lean", LEAN_CTL + FIFO_CTL, LEAN_SIM + FIFO_SIM))
+            ("... lean, SCHED_FIFO 50 + pinned", "drive_state", "lean", LEAN_CTL + FIFO_CTL, LEAN_SIM + FIFO_SIM),
+            ("... lean, SCHED_FIFO 50 + pinned + cpu_dma_latency 0", "drive_state", "lean", LEAN_CTL + FIFO_CTL + DMA,
+             LEAN_SIM + FIFO_SIM + DMA))
 # the ping-pongs: (name, message set, both ends on a hot loop)
 # (name, message set, both ends on a hot loop, scheduling "PRIORITY:PING_CPU:ECHO_CPU")
 PINGS = (("float64", "float64", False, ""), ("separate", "separate", False, ""),
@@ -496,7 +499,13 @@ def main() -> int:
                     (f"switching s_d ({span} s), lean, SCHED_FIFO 50 + pinned", long_run, "drive_state", False,
                      (LEAN_CTL + FIFO_CTL, LEAN_SIM + FIFO_SIM)),
                     (f"switching s_d ({span} s), lean, SCHED_FIFO 50 + pinned, CPU hog", long_run, "drive_state",
-                     True, (LEAN_CTL + FIFO_CTL, LEAN_SIM + FIFO_SIM))]
+                     True, (LEAN_CTL + FIFO_CTL, LEAN_SIM + FIFO_SIM)),
+                    (f"switching s_d ({span} s), lean, cpu_dma_latency 0", long_run, "drive_state", False,
+                     (LEAN_CTL + DMA, LEAN_SIM + DMA)),
+                    (f"switching s_d ({span} s), lean, SCHED_FIFO 50 + pinned + cpu_dma_latency 0", long_run,
+                     "drive_state", False, (LEAN_CTL + FIFO_CTL + DMA, LEAN_SIM + FIFO_SIM + DMA)),
+                    (f"switching s_d ({span} s), lean, SCHED_FIFO 50 + pinned + cpu_dma_latency 0, CPU hog", long_run,
+                     "drive_state", True, (LEAN_CTL + FIFO_CTL + DMA, LEAN_SIM + FIFO_SIM + DMA))]
             if args.realtime_rows:
                 runs = [run for run in runs if any(key in run[0] for key in args.realtime_rows.split(","))]
             for name, scenario, inputs, hog, (ctl_args, sim_args) in runs:

@@ -134,3 +134,30 @@ def test_the_hot_loop_asks_for_1_us_timer_slack():
     thread.start()
     thread.join()
     assert seen == {"before": seen["before"], "set": True, "after": 1_000} and seen["before"] != 1_000
+
+
+def test_cpu_latency_request_writes_the_int32_and_holds_it_open(tmp_path, monkeypatch):
+    """realtime.cpu_dma_latency_us: -1 asks nothing; N writes N as a native int32 to the PM QoS
+    file (here a stand-in file: the kernel's takes the same write) and keeps the descriptor;
+    no write access or no such file is a SchedulingError that says what to do."""
+    import struct
+
+    from railslip_control.runtime.realtime import hold_cpu_latency
+
+    assert hold_cpu_latency(-1, str(tmp_path / "never_opened")) is None
+    target = tmp_path / "cpu_dma_latency"
+    target.write_bytes(b"")
+    fd = hold_cpu_latency(0, str(target))
+    try:
+        assert fd is not None and struct.unpack("i", target.read_bytes()) == (0,)
+    finally:
+        os.close(fd)
+    with pytest.raises(SchedulingError, match="does not exist"):
+        hold_cpu_latency(0, str(tmp_path / "missing"))
+
+    def refuse(*args, **kwargs):
+        raise PermissionError(13, "Permission denied")
+
+    monkeypatch.setattr(os, "open", refuse)
+    with pytest.raises(SchedulingError, match=r"not writable.*udev.*-1 \(the default\)"):
+        hold_cpu_latency(0, str(target))
