@@ -161,7 +161,7 @@ def traces_in_bulk(path: str | Path, wheel_radius_m: float = 0.625,
     state = None
     if N.CONTROLLER_STATE in arrays:
         cs = arrays[N.CONTROLLER_STATE]
-        state = Stream(cs.stamp_ns, _named_vector(cs))
+        state = Stream(cs.stamp_ns, _named_vector(cs), keep="first")
     tc = arrays[N.TORQUE_COMMAND]
     names = list(tc.constants.get("name", ()))
     if axle in names and names.index(axle) < tc.fields["effort"].shape[1]:

@@ -36,7 +36,10 @@ class TraceAssembler:
         self.truth[stamp_ns] = values
 
     def add_controller_state(self, stamp_ns: int, values: dict[str, float]) -> None:
-        self.state[stamp_ns] = values
+        # the first state for a stamp is the step's: a watchdog's (a frozen clock, lockstep merely
+        # slow) carries the last answered sample's stamp or an earlier one (the node clock behind
+        # the samples) and the state of a later moment; it must not replace that step's state
+        self.state.setdefault(stamp_ns, values)
 
     def add_torque_command(self, stamp_ns: int, torque_nm: float) -> None:
         # the first command for a stamp is the step's; later ones (watchdog ramps) do not replace it
@@ -102,8 +105,9 @@ class Stream:
 def assemble(truth: Stream, state: Stream | None = None, command: Stream | None = None,
              desired: Stream | None = None) -> dict[str, np.ndarray]:
     """What :meth:`TraceAssembler.traces` gives for the same samples, from whole arrays: ground
-    truth, controller state and desired slip keep the last sample of a stamp, the torque command
-    (column ``torque_nm``) the first. Build the streams with ``keep="first"`` for the command."""
+    truth and desired slip keep the last sample of a stamp, the controller state and the torque
+    command (column ``torque_nm``) the first (the step's; a watchdog's comes later with a step's or
+    an earlier stamp). Build those two streams with ``keep="first"``."""
     if truth.stamps_ns.size == 0:
         raise ValueError("no ground-truth samples: nothing to evaluate")
     empty = Stream(np.zeros(0, np.int64), {})

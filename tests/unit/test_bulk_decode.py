@@ -131,8 +131,10 @@ def test_a_layout_that_changes_is_refused_and_evaluation_falls_back(tmp_path):
 
 
 def _run_bag(folder, n=200, rename_at=None, duplicate_at=None):
-    """A bag shaped like a recorded run: ground truth, commands, desired slip (pure encoders)."""
-    truth, commands, desired = [], [], []
+    """A bag shaped like a recorded run: ground truth, commands, controller state, desired slip
+    (pure encoders)."""
+    truth, commands, desired, states = [], [], [], []
+    c_mu = N.CONTROLLER_STATE_FIELDS.index("c_mu")
     for k in range(n):
         t = k * 1_000_000
         values = [0.1 + 1e-3 * math.sin(k), 0.3, 5e4 + k, 5.1e4, 1.9e5, 10.0 + 1e-3 * k, 17.0, 3e4, 0.01 * k]
@@ -141,10 +143,17 @@ def _run_bag(folder, n=200, rename_at=None, duplicate_at=None):
         commands.append({"header": header(t), "name": [joint] if joint == "axle_1" else ["axle_1", joint],
                          "effort": [1e3 * math.cos(k)] if joint == "axle_1" else [1e3 * math.cos(k), 0.0]})
         desired.append({"header": header(t), "vector": {"x": 0.1}})
-    if duplicate_at is not None:  # a second command for a stamp (a watchdog ramp): the first one counts
+        state = [0.0] * len(N.CONTROLLER_STATE_FIELDS)
+        state[c_mu] = 1.0 + 1e-3 * k
+        states.append({"header": header(t), "name": list(N.CONTROLLER_STATE_FIELDS), "position": state})
+    if duplicate_at is not None:  # a second command and state for a stamp (a watchdog ramp, its state of
+        # a later moment, stamped with an answered sample's stamp): the first one counts
         commands.insert(duplicate_at + 1, {**commands[duplicate_at], "effort": [-1.0]})
+        later = list(states[duplicate_at]["position"])
+        later[c_mu] = -1.0
+        states.insert(duplicate_at + 1, {**states[duplicate_at], "position": later})
     return write_bag(folder, {"/ground_truth": (JOINT_STATE, truth), "/torque_command": (JOINT_STATE, commands),
-                              "/desired_slip": (VECTOR3, desired)})
+                              "/controller_state": (JOINT_STATE, states), "/desired_slip": (VECTOR3, desired)})
 
 
 def test_traces_in_bulk_equal_traces_message_by_message(tmp_path):
@@ -155,6 +164,7 @@ def test_traces_in_bulk_equal_traces_message_by_message(tmp_path):
     for name in bulk:
         assert same(bulk[name], slow[name]), name
     assert bulk["torque_command_nm"][100] == 1e3 * math.cos(100)  # the first command of a stamp counts
+    assert bulk["c_mu"][100] == 1.0 + 1e-3 * 100  # and the first state: the step's, not the watchdog's
     assert bulk["s_d"][0] == 0.1 and bulk["slip"][5] == 0.1 + 1e-3 * math.sin(5)
     changed = _run_bag(tmp_path / "changed", rename_at=100)  # joint list changes: the bulk path refuses
     with pytest.raises(LayoutError):
