@@ -78,6 +78,16 @@ def test_braking_reports_the_stopping_distance_extension():
     assert pi.stopping_extension > adaptive.stopping_extension  # or infinite: it never stops
 
 
+def test_the_torque_reduction_baseline_brakes_and_never_drives():
+    """Re-adhesion by torque reduction reduces the braking torque towards 0, never past it: after
+    the braking safety's counter-torque has released a locking wheel the baseline restarts from
+    0 N m (it used to restore from the counter-torque, +80 kN m of traction while braking: the wheel
+    spun to slip +71 and the train had not stopped after 25 s)."""
+    traces, metrics, _ = run_law("readhesion", "suite/braking_low_adhesion.yaml")
+    assert np.nanmax(traces["slip"]) < 0.01  # never driven forward
+    assert traces["velocity_m_s"][-1] < 3.01 and traces["t_s"][-1] < 24.0  # stopped (at 19.9 s)
+
+
 def test_metrics_come_from_the_plants_truth_not_the_measurement():
     """With 1 % velocity noise the measured slip is off by ~0.1; the suite's errors are the true
     slip's, which stays within ~0.03 of s_d."""
