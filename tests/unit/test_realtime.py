@@ -126,6 +126,9 @@ def test_the_hot_loop_asks_for_1_us_timer_slack():
     seen = {}
 
     def probe():
+        # a thread inherits its creator's slack, and an earlier test in this process may have cut
+        # the main thread's: start from Linux's default 50 us explicitly (PR_SET_TIMERSLACK)
+        libc.prctl(29, 50_000, 0, 0, 0)
         seen["before"] = libc.prctl(30, 0, 0, 0, 0)  # PR_GET_TIMERSLACK
         seen["set"] = set_timer_slack_ns(TIMER_SLACK_NS)
         seen["after"] = libc.prctl(30, 0, 0, 0, 0)
@@ -133,7 +136,7 @@ def test_the_hot_loop_asks_for_1_us_timer_slack():
     thread = threading.Thread(target=probe)
     thread.start()
     thread.join()
-    assert seen == {"before": seen["before"], "set": True, "after": 1_000} and seen["before"] != 1_000
+    assert seen == {"before": 50_000, "set": True, "after": 1_000}
 
 
 def test_cpu_latency_request_writes_the_int32_and_holds_it_open(tmp_path, monkeypatch):
