@@ -15,6 +15,9 @@ shares steps 1 and 4 and supplies its own tracking (and adaptation):
 3a. Optionally low-pass the unclipped command (``Gains.command_lowpass_hz``; beyond the paper,
    issue 13): a first-order filter, exact ZOH, started at the command in force on entering the
    band (bumpless); its state is kept within +-10 torque_max_nm (finite, little wind-up).
+3b. Optionally pass it through a play of width ``Limits.command_play_nm`` (beyond the paper,
+   issue 13; every law): the command moves only once the law's output is more than w/2 away from
+   it (:meth:`SlipLaw._play`). Restarted on every guard and retune.
 4. Clip |T_z| <= torque_max_nm. While clipped the adaptation is frozen (no wind-up of
    theta_f, a).
 5. Adaptive laws, integrated by forward Euler over dt_s:
@@ -39,6 +42,16 @@ LOCK_LOOKAHEAD_S = 0.05  # braking safety: how far ahead the wheel speed is pred
 LOCK_RATE_FILTER_S = 0.005  # time constant of the filtered wheel-speed rate it uses [s]
 K_SCHEDULE_MAX = 4.0  # the speed-scheduled K (Gains.k_reference_speed_m_s) stays within this x K
 COMMAND_LOWPASS_BOUND = 10.0  # the command low-pass's state is kept within this x torque_max_nm
+
+
+
+def play(y: float, u: float, width: float) -> float:
+    """The play (backlash) operator of width w, one sample: the output y moves only when the input
+    u leaves [y - w/2, y + w/2], and then to its nearer edge: ``min(max(y, u - w/2), u + w/2)``.
+    Beyond the paper (issue 13; ``Limits.command_play_nm``, :meth:`SlipLaw._play`)."""
+    half = 0.5 * width
+    return min(max(y, u - half), u + half)
+
 
 TRACKING = "tracking"
 SATURATED = "saturated"
@@ -94,6 +107,7 @@ class SlipLaw:
         self._dt_s = 0.0
         self._torque_nm = 0.0
         self._command_lp = math.nan  # state of the optional command low-pass (AdaptiveSlipController)
+        self._play_nm = math.nan  # state of the optional command play (Limits.command_play_nm)
 
     def retune(self, model: NominalModel, settings, limits: Limits) -> None:
         """New settings from the next step on. The default (baselines): start the law afresh
@@ -125,6 +139,8 @@ class SlipLaw:
         if not math.isfinite(raw):  # never act on it
             return self._restart(s_d, dt_s)
         raw = self._shape(raw, dt_s)
+        if self.limits.command_play_nm > 0.0:
+            raw = self._play(raw)
         t_z, saturated = self._clip(raw)
         t_z = self._taper(t_z, v_m_s, s_d)
         try:
@@ -208,6 +224,30 @@ class SlipLaw:
         """Between the tracking and the clip: shape the unclipped command (default: as it is)."""
         return raw_nm
 
+    def _play(self, raw_nm: float) -> float:
+        """Step 3b: the optional play (backlash) operator of width w = ``Limits.command_play_nm`` on
+        the unclipped command (beyond the paper, issue 13)::
+
+            y <- min(max(y, u - w/2), u + w/2)
+
+        The output y moves only when the input u leaves [y - w/2, y + w/2], and then just to its
+        edge: |y - u| <= w/2 always (the lag is at most w/2), moves of u smaller than w (noise
+        amplified by the loops) are blocked once y sits inside them, and after a reversal a step
+        of u passes less what is left of the band. Its total variation never exceeds u's (plus the
+        first move from the start value). Started at the command in force on entering the band
+        (bumpless); restarted on every guard and retune; kept within +-COMMAND_LOWPASS_BOUND
+        torque_max_nm. The clip (with ControllerCore's command window), the braking taper and the
+        braking safety come after it, so it never bypasses them. Why and how much: docs/tuning.md,
+        "A play on the command"."""
+        y = self._play_nm
+        if not math.isfinite(y):
+            y = self.command_nm if math.isfinite(self.command_nm) else raw_nm
+        y = play(y, raw_nm, self.limits.command_play_nm)
+        bound = COMMAND_LOWPASS_BOUND * self.limits.torque_max_nm
+        y = min(max(y, -bound), bound)
+        self._play_nm = y
+        return y
+
     def _adapt(self, raw_nm: float, t_z_nm: float, saturated: bool, dt_s: float) -> None:
         """After the clip: update the law's state (default: nothing to adapt)."""
 
@@ -243,6 +283,7 @@ class SlipLaw:
         self.status = status
         self._in_band = False
         self._command_lp = math.nan
+        self._play_nm = math.nan
         return self.command_nm
 
     def hold(self, status: str, dt_s: float) -> float:
@@ -310,6 +351,7 @@ class AdaptiveSlipController(SlipLaw):
         self.loop = self._make_loop(gains)
         if math.isfinite(filter_y):
             self.loop.reset(filter_y)
+        self._play_nm = math.nan  # the play restarts at the command in force (bumpless, any new width)
 
     @property
     def uses_acceleration(self) -> bool:

@@ -167,6 +167,11 @@ class Limits:
         Braking: when the wheel turns slower than (1 - lock_slip) |v| / R (slip below -lock_slip)
         the command is replaced by a counter-torque that brings T_N back towards 0 (never past
         it), so the wheel never turns against the direction of travel. 0 disables it.
+    command_play_nm : float
+        w [N m] of a play (backlash) operator on the unclipped command of every law (beyond the
+        paper, issue 13; 0, the default, is the law as written): the command moves only once the
+        law's output leaves [T_z - w/2, T_z + w/2], so sample-to-sample moves smaller than w
+        (measurement noise amplified by the loops) do not reach the drive. See SlipLaw._play.
     """
 
     torque_max_nm: float = 80_000.0
@@ -177,10 +182,12 @@ class Limits:
     handover_speed_m_s: float = 2.5
     holding_torque_nm: float = 0.0
     lock_slip: float = 0.5
+    command_play_nm: float = 0.0
 
     def __post_init__(self) -> None:
         check_positive(self, ("torque_max_nm", "v_min_m_s", "v_max_m_s", "torque_ramp_nm_s"))
-        check_positive(self, ("guard_torque_nm", "handover_speed_m_s", "holding_torque_nm", "lock_slip"),
+        check_positive(self, ("guard_torque_nm", "handover_speed_m_s", "holding_torque_nm", "lock_slip",
+                              "command_play_nm"),
                        allow_zero=True)
         if self.lock_slip >= 1.0:
             raise ValueError("Limits.lock_slip must be < 1 (1 is a locked wheel)")

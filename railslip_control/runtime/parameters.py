@@ -132,6 +132,8 @@ CONTROLLER_PARAMETERS: tuple[ParamSpec, ...] = (
     _p("limits.holding_torque_nm", _L.holding_torque_nm, "N m", "|braking torque| held below v_min", lo=0.0),
     _p("limits.lock_slip", _L.lock_slip, "-", "braking: slip below -lock_slip brings T_N back to 0, so the "
        "wheel never turns backwards (0: off)", lo=0.0, hi=0.99),
+    _p("limits.command_play_nm", _L.command_play_nm, "N m", "width w of a play on the command: it moves only "
+       "once the law's output is more than w/2 away (blocks noise-sized moves; 0: off, the paper)", lo=0.0, hi=1e6),
     _p("model.wheel_radius_m", _M.wheel_radius_m, "m", "nominal R", lo=0.0, lo_open=True, hi=5.0),
     _p("model.wheel_inertia_kg_m2", _M.wheel_inertia_kg_m2, "kg m^2", "nominal J", lo=0.0, lo_open=True),
     _p("model.mass_kg", _M.mass_kg, "kg", "nominal M (mass on the driven axle)", lo=0.0, lo_open=True),
@@ -440,7 +442,7 @@ def build_settings(values: dict[str, Any]) -> tuple[NominalModel, Gains, Limits]
         "harmonic_hz", "gamma_harmonic", "harmonic_phase_lead_rad", "tau0_s", "gamma0")})
     limits = Limits(**{name: float(v[f"limits.{name}"]) for name in (
         "torque_max_nm", "v_min_m_s", "v_max_m_s", "guard_torque_nm", "torque_ramp_nm_s", "handover_speed_m_s",
-        "holding_torque_nm", "lock_slip")})
+        "holding_torque_nm", "lock_slip", "command_play_nm")})
     return model, gains, limits
 
 

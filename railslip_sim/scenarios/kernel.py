@@ -772,6 +772,8 @@ def coverage(plant, law, estimator=None, supervisor=None) -> str | None:
         return ("c_mu's harmonic, the command low-pass, the speed-scheduled K or the second-order command filter is on "
                 "(gains.harmonic_hz, gains.command_lowpass_hz, gains.k_reference_speed_m_s, "
                 "gains.command_filter_pair_rad_s)")
+    if law.limits.command_play_nm > 0.0:
+        return "the command play is on (limits.command_play_nm)"
     if type(law.model.adhesion) is not AdhesionCurve59:
         return f"the law's adhesion model is {type(law.model.adhesion).__name__}, not eq. (59)"
     if law.command_window is not None:
@@ -798,7 +800,7 @@ _KNOWN_FIELDS = {
               "harmonic_phase_lead_rad", "tau0_s", "gamma0"),
     "PIGains": ("kp_nm", "ki_nm_s", "feedforward_nm"),
     "Limits": ("torque_max_nm", "v_min_m_s", "v_max_m_s", "guard_torque_nm", "torque_ramp_nm_s",
-               "handover_speed_m_s", "holding_torque_nm", "lock_slip"),
+               "handover_speed_m_s", "holding_torque_nm", "lock_slip", "command_play_nm"),
     "NominalModel": ("wheel_radius_m", "wheel_inertia_kg_m2", "mass_kg", "normal_force_n", "adhesion",
                      "friction_coeff_nm_s_rad", "resistance_linear_n_s_m", "resistance_quadratic_n_s2_m2",
                      "resistance_constant_n"),
