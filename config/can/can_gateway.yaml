@@ -30,6 +30,8 @@
       motor_current_d_a: "Axle{n}_Status.CurrentD"
       # drive state (reported in /diagnostics; '' = none)
       drive_status: "Axle{n}_Status.DriveStatus"
+      # signal of the drive's reported motor torque T_N at the wheel [N m], in the wheel speed's frame (wheel_speed_effort: signal; '' = the drive reports none, the shipped DBC)
+      motor_torque_nm: ""
       # signal the torque_command effort [N m] goes to
       torque_command_nm: "Axle{n}_Command.TorqueCommand"
       # signal of vehicle_velocity [m/s]
@@ -68,3 +70,22 @@
     diagnostics_period_s: 1.0
     # QoS reliability of the published sensor topics
     sensor_qos_reliability: "reliable"
+    # wheel_speed's effort[i] = T_N,i [N m], for one controller serving several axles (joints: [...], torque_input: joint_effort): none = not filled (one controller per axle), motor_map = from each axle's i_q, i_d through motor.* (the controller's map), signal = map.motor_torque_nm
+    wheel_speed_effort: "none"
+    motor:
+      # current-to-torque map (linear: DC/k_t, pmsm: dq torque)
+      type: "linear"
+      # k_t at the motor shaft (linear) [N m/A]
+      torque_constant_nm_a: 12.0
+      # p (pmsm)
+      pole_pairs: 4
+      # psi (pmsm) [Wb]
+      flux_linkage_wb: 0.1
+      # L_d (pmsm) [H]
+      inductance_d_h: 0.001
+      # L_q (pmsm) [H]
+      inductance_q_h: 0.001
+      # motor turns per wheel turn
+      gear_ratio: 4.388888888888889
+      # torque efficiency of the gear
+      gear_efficiency: 1.0

@@ -35,11 +35,15 @@ from pathlib import Path
 
 import cantools
 
+from railslip_control.models.motor_torque import CurrentToTorque
+
 # contract fields a frame can carry ------------------------------------------------------------
 VEHICLE_FIELDS = ("vehicle_velocity_m_s", "vehicle_acceleration_m_s2", "desired_slip", "desired_slip_rate_1_s",
                   "bus_time_us")
-AXLE_FIELDS = ("wheel_speed_rad_s", "motor_current_q_a", "motor_current_d_a", "drive_status")
+AXLE_FIELDS = ("wheel_speed_rad_s", "motor_current_q_a", "motor_current_d_a", "drive_status", "motor_torque_nm")
 COMMAND_FIELD = "torque_command_nm"
+# where wheel_speed's effort (T_N,i, the N-joint controller's torque_input: joint_effort) comes from
+EFFORT_SOURCES = ("none", "motor_map", "signal")
 
 REJECT_REASONS = {
     "unknown_id": "frame ID not in the DBC",
@@ -142,11 +146,16 @@ class SignalMap:
     alive_signal: str = "Alive"
     checksum_signal: str = "Checksum"
     checksum: str = "crc8_j1850"  # or "none"
+    effort: str = "none"  # EFFORT_SOURCES: what wheel_speed's effort carries
 
     @classmethod
     def from_patterns(cls, joints, namespaces, dbc_indices, patterns: dict[str, str], alive_signal="Alive",
-                      checksum_signal="Checksum", checksum="crc8_j1850") -> "SignalMap":
-        """Build the map from the gateway's parameters: one pattern per field, ``{n}`` = DBC axle index."""
+                      checksum_signal="Checksum", checksum="crc8_j1850", effort="none") -> "SignalMap":
+        """Build the map from the gateway's parameters: one pattern per field, ``{n}`` = DBC axle index.
+
+        ``namespaces`` has one entry per joint, or one entry for every joint: the joints then share
+        one ``torque_command`` (one controller serving them, ``joints: [...]``), which needs
+        ``effort`` other than ``none`` (that controller takes T_N,i from wheel_speed's effort)."""
         joints = list(joints)
         namespaces = list(namespaces) or [""] * len(joints)
         dbc_indices = list(dbc_indices) or list(range(1, len(joints) + 1))
@@ -154,12 +163,18 @@ class SignalMap:
             raise GatewayConfigError("axles.joints must name at least one axle")
         if len(set(joints)) != len(joints):
             raise GatewayConfigError(f"axles.joints has duplicates: {joints}")
+        if effort not in EFFORT_SOURCES:
+            raise GatewayConfigError(f"wheel_speed_effort must be one of {EFFORT_SOURCES}, got {effort!r}")
+        if len(namespaces) == 1 and len(joints) > 1:
+            namespaces = namespaces * len(joints)  # one namespace for every joint: one controller serves them
         if len(namespaces) != len(joints) or len(dbc_indices) != len(joints):
             raise GatewayConfigError(f"axles.namespaces ({len(namespaces)}) and axles.dbc_index ({len(dbc_indices)}) "
                                      f"must have one entry per joint ({len(joints)})")
-        if len(joints) > 1 and len(set(namespaces)) != len(namespaces):
-            raise GatewayConfigError("with several axles each needs its own namespace (one controller per axle): "
-                                     f"axles.namespaces = {namespaces}")
+        if len(set(namespaces)) != len(namespaces) and effort == "none":
+            raise GatewayConfigError("axles sharing a namespace share one controller (joints: [...], torque_input: "
+                                     "joint_effort), which needs T_N,i in wheel_speed's effort: set "
+                                     "wheel_speed_effort to motor_map or signal, or give each axle its own "
+                                     f"namespace (one controller per axle): axles.namespaces = {namespaces}")
         unknown = sorted(set(patterns) - set(VEHICLE_FIELDS) - set(AXLE_FIELDS) - {COMMAND_FIELD})
         if unknown:
             raise GatewayConfigError(f"unknown contract field(s) in the map: {', '.join(unknown)}")
@@ -176,7 +191,24 @@ class SignalMap:
                 raise GatewayConfigError(f"map.{required} must be mapped for every axle")
         if "vehicle_velocity_m_s" not in vehicle:
             raise GatewayConfigError("map.vehicle_velocity_m_s must be mapped")
-        return cls(vehicle, tuple(axles), alive_signal, checksum_signal, checksum)
+        if effort == "signal" and any("motor_torque_nm" not in a.signals for a in axles):
+            raise GatewayConfigError("wheel_speed_effort signal needs map.motor_torque_nm (the drive's reported "
+                                     "torque T_N at the wheel) for every axle")
+        # T_N,i must come from the wheel speed's own frame: a torque of another frame would be an older one
+        source = {"motor_map": "motor_current_q_a", "signal": "motor_torque_nm"}.get(effort)
+        for a in axles:
+            if source and a.signals[source].message != a.signals["wheel_speed_rad_s"].message:
+                raise GatewayConfigError(f"wheel_speed_effort {effort}: map.{source} ({a.signals[source]}) must be in "
+                                         f"the wheel speed's frame ({a.signals['wheel_speed_rad_s'].message}): "
+                                         "the effort is that cycle's T_N, never a held one")
+        return cls(vehicle, tuple(axles), alive_signal, checksum_signal, checksum, effort)
+
+    def groups(self) -> dict[str, tuple[int, ...]]:
+        """namespace -> the axles (indices into ``axles``) whose torque_command comes on it."""
+        out: dict[str, list[int]] = {}
+        for i, a in enumerate(self.axles):
+            out.setdefault(a.namespace, []).append(i)
+        return {ns: tuple(idx) for ns, idx in out.items()}
 
 
 # -- decoded frames -----------------------------------------------------------------------------
@@ -190,6 +222,64 @@ class DecodedFrame:
     vehicle: dict[str, float]
     axle: int | None
     axle_fields: dict[str, float]
+
+
+class ReportedTorque:
+    """T_N,i, the motor torque at the wheel [N m] each axle's drive reports, for wheel_speed's
+    ``effort`` (the N-joint controller's ``torque_input: joint_effort``), from the axle's
+    wheel-speed frame of this cycle -- never a held value:
+
+    - ``signal``: the frame's ``motor_torque_nm`` signal (the drive reports a torque);
+    - ``motor_map``: the drive reports currents: T_N = the motor map of the frame's i_q and the
+      axle's i_d (:class:`railslip_control.models.motor_torque.CurrentToTorque`, the one map the
+      controller uses with ``torque_input: motor_current``, built from the same ``motor.*``
+      parameters, so both wirings see the same T_N). i_d not mapped: 0. i_d in the same frame: that
+      value. i_d from a slower frame (the shipped DBC's Status, 10 ms): its latest valid value while
+      that frame is not missing (no older than ``current_d_max_age_s``), else no torque -- except
+      for the ``linear`` map, which does not use i_d;
+    - ``none``: no effort (the per-axle wiring).
+
+    :meth:`torque_nm` returns (T_N or None, the reason when None)."""
+
+    def __init__(self, source: str, motor: CurrentToTorque | None, n_axles: int,
+                 current_d_max_age_s: float = math.inf) -> None:
+        if source not in EFFORT_SOURCES:
+            raise GatewayConfigError(f"wheel_speed_effort must be one of {EFFORT_SOURCES}, got {source!r}")
+        if source == "motor_map" and motor is None:
+            raise GatewayConfigError("wheel_speed_effort motor_map needs the motor map (motor.*)")
+        self.source, self.motor = source, motor
+        self.current_d_max_age_s = current_d_max_age_s
+        self._d: list[tuple[float, float] | None] = [None] * n_axles  # (i_d [A], receive time [s])
+
+    @property
+    def enabled(self) -> bool:
+        return self.source != "none"
+
+    def on_current_d(self, axle: int, i_d_a: float, timestamp_s: float) -> None:
+        """A valid i_d of ``axle`` from a frame other than its wheel speed's."""
+        self._d[axle] = (float(i_d_a), timestamp_s)
+
+    def torque_nm(self, axle: int, fields: dict[str, float], timestamp_s: float,
+                  d_mapped: bool = True) -> tuple[float | None, str]:
+        """T_N,i from the wheel-speed frame's ``fields`` (received at ``timestamp_s``)."""
+        if self.source == "signal":
+            return fields["motor_torque_nm"], ""
+        if self.source != "motor_map":
+            return None, "no_effort_source"
+        i_q = fields["motor_current_q_a"]
+        if "motor_current_d_a" in fields or not d_mapped:
+            i_d = fields.get("motor_current_d_a", 0.0)
+        elif self.motor.motor_type == "linear":
+            i_d = 0.0  # the linear map does not use i_d
+        else:
+            latest = self._d[axle]
+            if latest is None:
+                return None, "current_d_never_received"
+            if timestamp_s - latest[1] > self.current_d_max_age_s:
+                return None, "current_d_stale"
+            i_d = latest[0]
+        torque = self.motor.torque_nm(i_q, i_d)
+        return (torque, "") if math.isfinite(torque) else (None, "torque_not_finite")
 
 
 @dataclass

@@ -12,7 +12,8 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-from railslip_control.runtime.parameters import ParamSpec, flatten_params
+from railslip_control.runtime.parameters import SPECS as CONTROLLER_SPECS
+from railslip_control.runtime.parameters import ParamSpec, current_map, flatten_params
 from railslip_msgs_py.contract.parameters import validate as validate_specs
 
 CAN_GATEWAY_NODE = "railslip_can_gateway"
@@ -44,6 +45,8 @@ CAN_GATEWAY_PARAMETERS: tuple[ParamSpec, ...] = (
     _p("map.motor_current_d_a", "Axle{n}_Status.CurrentD", "-", "signal of motor_current x = i_d [A] "
        "('' = 0; from another frame than i_q: its latest valid value)"),
     _p("map.drive_status", "Axle{n}_Status.DriveStatus", "-", "drive state (reported in /diagnostics; '' = none)"),
+    _p("map.motor_torque_nm", "", "-", "signal of the drive's reported motor torque T_N at the wheel [N m], in the "
+       "wheel speed's frame (wheel_speed_effort: signal; '' = the drive reports none, the shipped DBC)"),
     _p("map.torque_command_nm", "Axle{n}_Command.TorqueCommand", "-", "signal the torque_command effort [N m] goes to"),
     _p("map.vehicle_velocity_m_s", "VehicleReference.VehicleSpeed", "-", "signal of vehicle_velocity [m/s]"),
     _p("map.vehicle_acceleration_m_s2", "VehicleReference.VehicleAccel", "-",
@@ -73,7 +76,12 @@ CAN_GATEWAY_PARAMETERS: tuple[ParamSpec, ...] = (
     _p("diagnostics_period_s", 1.0, "s", "period of the /diagnostics status", lo=0.01, hi=60.0),
     _p("sensor_qos_reliability", "reliable", "-", "QoS reliability of the published sensor topics",
        choices=("reliable", "best_effort")),
-)
+    _p("wheel_speed_effort", "none", "-", "wheel_speed's effort[i] = T_N,i [N m], for one controller serving "
+       "several axles (joints: [...], torque_input: joint_effort): none = not filled (one controller per axle), "
+       "motor_map = from each axle's i_q, i_d through motor.* (the controller's map), signal = "
+       "map.motor_torque_nm", choices=("none", "motor_map", "signal")),
+# the motor map (wheel_speed_effort: motor_map): the controller's own specs, so both read the same values
+) + tuple(CONTROLLER_SPECS[name] for name in CONTROLLER_SPECS if name.startswith("motor."))
 
 SPECS = {spec.name: spec for spec in CAN_GATEWAY_PARAMETERS}
 PATTERN_FIELDS = tuple(s.name[len("map."):] for s in CAN_GATEWAY_PARAMETERS if s.name.startswith("map."))
@@ -103,7 +111,15 @@ def validate(values: dict[str, Any]) -> list[str]:
         reasons.append("publish_clock needs stamp_source bus_time")
     if merged["reconnect.initial_s"] > merged["reconnect.max_s"]:
         reasons.append("reconnect.initial_s must be <= reconnect.max_s")
+    if merged["wheel_speed_effort"] == "signal" and not merged["map.motor_torque_nm"]:
+        reasons.append("wheel_speed_effort signal needs map.motor_torque_nm (the drive's torque signal)")
     return reasons
+
+
+def motor_map(values: dict[str, Any]):
+    """The current-to-torque map of the gateway's motor.* values (the controller's map, one copy:
+    :func:`railslip_control.runtime.parameters.current_map`)."""
+    return current_map(values)
 
 
 def load_gateway_params(path, node: str = CAN_GATEWAY_NODE) -> dict[str, Any]:
@@ -170,7 +186,7 @@ def params_file_text() -> str:
 
 
 __all__ = ["CAN_GATEWAY_NODE", "CAN_GATEWAY_PARAMETERS", "defaults", "flatten_params", "load_gateway_params",
-           "markdown_table", "params_file_text", "patterns", "validate"]
+           "markdown_table", "motor_map", "params_file_text", "patterns", "validate"]
 
 if __name__ == "__main__":
     import sys

@@ -44,6 +44,7 @@ from railslip_msgs_py.gateways.can_codec import (
     CommandScheduler,
     DecodedFrame,
     GatewayConfigError,
+    ReportedTorque,
     SignalMap,
     load_dbc,
 )
@@ -81,8 +82,10 @@ class CanGatewayNode(Node):
             self.db = load_dbc(values["dbc_file"])
             self.map = SignalMap.from_patterns(
                 values["axles.joints"], values["axles.namespaces"], values["axles.dbc_index"], GP.patterns(values),
-                values["e2e.alive_signal"], values["e2e.checksum_signal"], values["e2e.checksum"])
+                values["e2e.alive_signal"], values["e2e.checksum_signal"], values["e2e.checksum"],
+                values["wheel_speed_effort"])
             self.codec = CanCodec(self.db, self.map, float(values["missing_after_cycles"]))
+            self.effort = self._reported_torque(values)
             self.bus = open_bus(values["bus.interface"], values["bus.channel"], int(values["bus.bitrate"]))
         except GatewayConfigError as exc:
             raise SystemExit(str(exc)) from None
@@ -125,11 +128,17 @@ class CanGatewayNode(Node):
         self.pending_stamp_ns = 0
         self.current_pubs = []
         self.latest_d = [0.0] * len(self.map.axles)  # i_d may come in a slower frame than i_q
+        groups = self.map.groups()
         for i, axle in enumerate(self.map.axles):
             ns = f"{vehicle}/{axle.namespace}".strip("/")
-            self.current_pubs.append(self.create_publisher(Vector3Stamped, _topic(ns, C.MOTOR_CURRENT), qos))
-            self.create_subscription(JointState, _topic(ns, C.TORQUE_COMMAND), self._on_torque_command(i),
-                                     control_qos())
+            # motor_current carries one drive's current: only for an axle alone in its namespace
+            alone = len(groups[axle.namespace]) == 1
+            self.current_pubs.append(self.create_publisher(Vector3Stamped, _topic(ns, C.MOTOR_CURRENT), qos)
+                                     if alone else None)
+        for namespace, axles in groups.items():  # one torque_command per namespace: its joints' commands
+            ns = f"{vehicle}/{namespace}".strip("/")
+            callback = self._on_torque_command(axles[0]) if len(axles) == 1 else self._on_torque_commands(axles)
+            self.create_subscription(JointState, _topic(ns, C.TORQUE_COMMAND), callback, control_qos())
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         if self.scheduler.rate_hz > 0.0:
             self.create_timer(1.0 / self.scheduler.rate_hz, self.on_command_tick, clock=steady)
@@ -141,7 +150,20 @@ class CanGatewayNode(Node):
         self.get_logger().info(
             f"{values['bus.interface']}:{values['bus.channel']}, DBC {values['dbc_file']}, axles "
             f"{', '.join(a.joint + (' in /' + a.namespace if a.namespace else '') for a in self.map.axles)}, "
-            f"stamps from {self.stamp_source}")
+            f"stamps from {self.stamp_source}"
+            + (f", wheel_speed effort from {self.effort.source}" if self.effort.enabled else ""))
+
+    def _reported_torque(self, values) -> ReportedTorque:
+        """wheel_speed's effort source; i_d from a slower frame is usable while that frame is not missing."""
+        source = values["wheel_speed_effort"]
+        max_age = math.inf
+        for axle in self.map.axles:
+            ref = axle.signals.get("motor_current_d_a")
+            if ref is not None and ref.message != axle.signals["wheel_speed_rad_s"].message:
+                expected = self.codec.expected.get(ref.message)
+                max_age = min(max_age, expected.cycle_s if expected is not None else math.inf)
+        return ReportedTorque(source, GP.motor_map(values) if source == "motor_map" else None, len(self.map.axles),
+                              max_age)
 
     # -- bus -> DDS -----------------------------------------------------------------------------
     def _read_loop(self) -> None:
@@ -228,16 +250,27 @@ class CanGatewayNode(Node):
                 self.drive_status[axle.joint] = DRIVE_STATUS.get(int(a["drive_status"]), str(int(a["drive_status"])))
             if "motor_current_d_a" in a:
                 self.latest_d[out.axle] = a["motor_current_d_a"]
-            if "motor_current_q_a" in a:  # before wheel_speed, which triggers the controller's step
-                self.current_pubs[out.axle].publish(C.motor_current_msg(stamp, a["motor_current_q_a"],
-                                                                        self.latest_d[out.axle]))
+                if "wheel_speed_rad_s" not in a:
+                    self.effort.on_current_d(out.axle, a["motor_current_d_a"], timestamp_s)
+            current_pub = self.current_pubs[out.axle]
+            if "motor_current_q_a" in a and current_pub is not None:  # before wheel_speed: it triggers the step
+                current_pub.publish(C.motor_current_msg(stamp, a["motor_current_q_a"], self.latest_d[out.axle]))
                 self.published += 1
             if "wheel_speed_rad_s" in a:
+                torque = None
+                if self.effort.enabled:  # T_N,i of this frame, or the axle is left out (never a held torque)
+                    torque, why = self.effort.torque_nm(out.axle, a, timestamp_s,
+                                                        "motor_current_d_a" in axle.signals)
+                    if torque is None:
+                        self._skip(f"effort_unavailable.{why}")
+                        self.get_logger().warning(f"{axle.joint}: no motor torque for wheel_speed's effort ({why}): "
+                                                  "the axle is left out of this cycle", throttle_duration_sec=1.0)
+                        return
                 if axle.joint in self.pending_wheel:
                     self._flush_wheel_speed()  # no Sync came between: a new cycle began
                 if not self.pending_wheel:  # the cycle's stamp: the Sync's, or the first frame's
                     self.pending_stamp_ns = stamp
-                self.pending_wheel[axle.joint] = a["wheel_speed_rad_s"]
+                self.pending_wheel[axle.joint] = (a["wheel_speed_rad_s"], torque)
                 if len(self.pending_wheel) == len(self.map.axles):
                     self._flush_wheel_speed()
 
@@ -245,7 +278,9 @@ class CanGatewayNode(Node):
         """One wheel_speed JointState per cycle with every axle that arrived, in the map's order."""
         if self.pending_wheel:
             joints = [a.joint for a in self.map.axles if a.joint in self.pending_wheel]
-            self.wheel_pub.publish(C.wheel_speed_msg(self.pending_stamp_ns, {j: self.pending_wheel[j] for j in joints}))
+            speeds = [self.pending_wheel[j][0] for j in joints]
+            torques = [self.pending_wheel[j][1] for j in joints] if self.effort.enabled else None
+            self.wheel_pub.publish(C.wheel_speeds_msg(self.pending_stamp_ns, joints, speeds, torques))
             self.published += 1
             if len(joints) < len(self.map.axles):
                 self._skip("wheel_speed_partial")
@@ -300,6 +335,33 @@ class CanGatewayNode(Node):
             self.command_stamp_ns[axle] = sample.stamp_ns
             if self.scheduler.on_command(axle, sample.value, time.monotonic()):
                 self.send_command(axle, sample.value)
+        return callback
+
+    def _on_torque_commands(self, axles: tuple[int, ...]):
+        """One torque_command for several joints (one controller serving them): each joint of
+        this namespace that the message carries goes out as its axle's command frame; a joint the
+        message leaves out gets none (a watchdog ramp carries only the joints whose watchdog runs)."""
+        by_joint = {self.map.axles[i].joint: i for i in axles}
+
+        def callback(msg: JointState) -> None:
+            try:
+                commands = C.torque_commands_from_msg(msg)
+            except C.ContractError as exc:
+                for axle in axles:
+                    self.refused[axle] += 1
+                self.get_logger().warning(str(exc), throttle_duration_sec=1.0)
+                return
+            stamp = C.stamp_ns(msg)
+            for joint, torque in commands.items():
+                axle = by_joint.get(joint)
+                if axle is None:
+                    continue  # another controller's joint
+                if not math.isfinite(torque):
+                    self.refused[axle] += 1
+                    continue
+                self.command_stamp_ns[axle] = stamp
+                if self.scheduler.on_command(axle, torque, time.monotonic()):
+                    self.send_command(axle, torque)
         return callback
 
     def send_command(self, axle: int, torque_nm: float) -> bool:

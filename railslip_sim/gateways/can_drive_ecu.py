@@ -83,6 +83,7 @@ class DriveEcu:
         self.tx_alive: dict[int, int] = {}
         self.rx_alive: dict[int, int] = {}
         self.rejected: dict[str, int] = defaultdict(int)
+        self.accepted = [0] * n_axles  # valid command frames taken, per axle
         self.clipped: dict[str, int] = defaultdict(int)
         self.frames_sent = 0
         self.k = 0
@@ -150,6 +151,7 @@ class DriveEcu:
             return None
         self.commands[axle] = torque
         self.command_wall[axle] = time.monotonic()
+        self.accepted[axle] += 1
         return axle
 
     def advance(self, commands: list[float]) -> None:

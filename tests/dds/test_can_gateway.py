@@ -380,3 +380,145 @@ def test_the_executable_starts_from_the_shipped_params_file_and_leaves_on_sigint
         assert proc.wait(15) == 0, log.read_text()
     text = log.read_text()
     assert "virtual:railslip, DBC traction_drive.dbc, axles axle_1" in text and "Traceback" not in text
+
+
+# -- one controller serving N axles: wheel_speed's effort (T_N,i) from the bus -------------------
+FOUR = [f"axle_{k}" for k in range(1, 5)]
+
+
+def test_four_axles_over_can_drive_one_n_joint_controller_through_wheel_speed_effort(tmp_path):
+    """4 axles on the bus (the drive ECU in lockstep) -> gateway (wheel_speed_effort motor_map, one
+    namespace for every axle) -> one controller process with joints axle_1..4 and torque_input
+    joint_effort -> a command frame per axle and cycle, each stamped with its cycle (the ECU takes
+    only a SampleTime equal to the cycle's): judged by counts and stamps. Axle 1's commands equal
+    the offline loop through the DBC's scaling, so the T_N the controller used is the drive's."""
+    import numpy as np
+
+    from railslip_control.runtime.parameters import load_params_file, make_estimator, make_law, make_supervisor
+    from railslip_sim.gateways.can_drive_ecu import DbcQuantisedPlant
+    from railslip_sim.ros.can_experiment import run_can
+    from railslip_sim.scenarios.loader import build_scenario, load_scenario
+    from railslip_sim.scenarios.runner import run_closed_loop
+
+    scenario, controller = REPO / "config" / "ep07_sec3.yaml", REPO / "config" / "ep07_theorem3.yaml"
+    cycles = 300
+    traces, _, stats = run_can(scenario, controller, tmp_path, n_axles=4, domain_id=next_domain_id(),
+                               duration_s=cycles * 1e-3, layout="n_axle", transient_s=0.0)
+    assert stats["cycles"] == cycles and stats["gateway_rejected"] == 0
+    # every axle answered every cycle with that cycle's stamp: the ECU took one frame per axle and cycle,
+    # refused none (a stale stamp would be `not_this_cycle`), and the gateway sent exactly those
+    assert stats["ecu_accepted"] == [cycles] * 4, stats
+    assert stats["ecu_rejected"] == {}, stats
+    assert stats["commands_sent"] == [cycles] * 4, stats
+    assert not any(k.startswith("effort_unavailable") for k in stats["gateway_not_published"]), stats
+    applied = np.array(stats["ecu_commands"])
+    assert applied.shape == (cycles - 1, 4) and np.all(applied == applied[:, :1])  # four identical axles
+    cfg = load_scenario(scenario)
+    cfg = build_scenario({**cfg.values, "duration_s": cycles * 1e-3})
+    values = load_params_file(controller)
+    offline = run_closed_loop(DbcQuantisedPlant(cfg.make_plant()), make_law(values), cfg.scenario,
+                              estimator=make_estimator(values), supervisor=make_supervisor(values))
+    over_can = traces["torque_command_nm"]
+    assert len(over_can) == cycles and not np.isnan(over_can).any()
+    np.testing.assert_allclose(over_can, offline["torque_command_nm"][:cycles], rtol=0, atol=1e-6)
+    np.testing.assert_allclose(applied[:, 0], np.round(over_can[:-1], 2), rtol=0, atol=0.0051)  # 0.01 N m LSB
+
+
+def _axle_cycle(bench: Bench, currents: dict[int, float], bad: dict[int, bytes] | None = None,
+                skip: tuple[int, ...] = ()) -> None:
+    """One cycle of 4 axles: Sync, vehicle frames, each axle's status and feedback with its i_q (``bad``: that
+    axle's frame replaced by these bytes; ``skip``: not sent); the next Sync closes the cycle."""
+    t_us = bench.k * 1000
+    bench.k += 1
+    for name, values in (("Sync", {"BusTime": t_us}), ("VehicleReference", {"VehicleSpeed": 10.0}),
+                         ("SlipSetpoint", {"DesiredSlip": 0.1})):
+        bench.send(*bench.frame(name, values))
+    for n in range(1, 5):
+        bench.send(*bench.frame(f"Axle{n}_Status", {"DriveStatus": 2}))
+        if n in skip:
+            continue
+        fid, data = bench.frame(f"Axle{n}_Feedback", {"WheelSpeed": 17.0 + n, "CurrentQ": currents[n]})
+        bench.send(fid, (bad or {}).get(n, data))
+
+
+def test_n_axle_gateway_fills_effort_per_axle_and_leaves_a_bad_axle_out_never_with_a_held_torque():
+    """wheel_speed_effort motor_map with one namespace for 4 axles: effort[i] = the controller's motor
+    map of that cycle's i_q; no motor_current (one drive's current); a wrong DLC, an out-of-range
+    current, a missing frame leave that axle out of the cycle's wheel_speed (counted, WARN), never
+    with the torque of an earlier cycle. One torque_command with the joints -> a frame per joint."""
+    from railslip_msgs_py.gateways import can_parameters as GP
+
+    motor = GP.motor_map(GP.defaults())
+    b = Bench(**{"axles.joints": FOUR, "axles.namespaces": [""], "axles.dbc_index": [1, 2, 3, 4],
+                 "wheel_speed_effort": "motor_map", "missing_after_cycles": 1000.0})
+    try:
+        g = b.gateway
+        assert g.current_pubs == [None] * 4
+        sent: list[dict[int, float]] = []
+
+        def cycle(bad=None, skip=()):
+            currents = {n: 100.0 * n + 3.0 * len(sent) for n in range(1, 5)}  # a new i_q every cycle
+            sent.append(currents)
+            _axle_cycle(b, currents, bad, skip)
+
+        def axle_bytes(n: int, values: dict) -> bytes:
+            return b.frame(f"Axle{n}_Feedback", values)[1]
+
+        cycle()
+        cycle(bad={3: axle_bytes(3, {"WheelSpeed": 20.0, "CurrentQ": 1.0})[:7]})  # wrong DLC
+        g.diagnostic_status()
+        fid2 = DB.get_message_by_name("Axle2_Feedback").frame_id
+
+        def out_of_range() -> bytes:  # i_q 1620 A, beyond the DBC's 1600 A
+            b.alive[fid2] = (b.alive[fid2] + 1) % 16
+            raw = bytearray(DB.get_message_by_name("Axle2_Feedback").encode(
+                {"WheelSpeed": 19_000_000, "CurrentQ": 8_100_000, "Alive": b.alive[fid2], "Checksum": 0},
+                scaling=False, strict=False))
+            raw[7] = crc8_j1850(fid2.to_bytes(2, "little") + bytes(raw[:7]))
+            return bytes(raw)
+        cycle(bad={2: out_of_range()})
+        cycle(skip=(4,))  # axle 4's frame lost
+        cycle()
+        b.send(*b.frame("Sync", {"BusTime": b.k * 1000}))  # closes the last cycle
+        b.wait(lambda: len(b.got[C.WHEEL_SPEED]) >= 5, "five wheel_speed")
+        msgs = b.got[C.WHEEL_SPEED]
+        assert [list(m.name) for m in msgs] == [FOUR, [j for j in FOUR if j != "axle_3"],
+                                                [j for j in FOUR if j != "axle_2"], FOUR[:3], FOUR]
+        for k, m in enumerate(msgs):
+            assert C.stamp_ns(m) == k * 1_000_000
+            assert len(m.effort) == len(m.name)
+            for name, omega, effort in zip(m.name, m.velocity, m.effort):
+                n = int(name[-1])
+                # this cycle's current through the controller's map (the DBC's 2e-4 A step), no other value
+                i_q = DB.decode_message(f"Axle{n}_Feedback", axle_bytes(n, {"WheelSpeed": omega,
+                                                                             "CurrentQ": sent[k][n]}))["CurrentQ"]
+                assert effort == motor.torque_nm(i_q, 0.0), (k, name)
+                assert C.wheel_speed_effort_from_msg(m, name).extra == effort
+        assert b.got[C.MOTOR_CURRENT] == []
+        kv = _kv(g.diagnostic_status())
+        assert kv["rejected.out_of_range"] == "1" and kv["rejected.wrong_dlc"] == "1"
+        assert int(kv["not_published.wheel_speed_partial"]) == 3
+        assert LEVEL[g.diagnostic_status().level] == "OK"  # reported once, then OK again
+
+        pub = b.listener.create_publisher(JointState, C.TORQUE_COMMAND, LISTEN)
+        b.wait(lambda: pub.get_subscription_count() >= 1, "gateway subscribed")
+        time.sleep(0.2)
+        pub.publish(C.torque_commands_msg(7_000_000, FOUR, [100.0, 200.0, 300.0, 400.0]))
+        ramp = C.torque_commands_msg(8_000_000, ["axle_2", "axle_4"], [50.0, 60.0])  # a watchdog ramp: 2 joints
+        pub.publish(ramp)
+        nan = C.torque_commands_msg(9_000_000, ["axle_1", "axle_3"], [1.0, 3.0])
+        nan.effort = [1.0, math.nan]
+        pub.publish(nan)
+        frames = []
+        end = time.monotonic() + 5.0
+        while len(frames) < 7 and time.monotonic() < end:
+            msg = b.ecu.recv(0.05)
+            if msg is not None:
+                decoded = DB.decode_message(msg.arbitration_id, msg.data)
+                frames.append((DB.get_message_by_frame_id(msg.arbitration_id).name, decoded["TorqueCommand"],
+                               decoded["SampleTime"]))
+        assert frames == [(f"Axle{n}_Command", 100.0 * n, 7000) for n in range(1, 5)] + [
+            ("Axle2_Command", 50.0, 8000), ("Axle4_Command", 60.0, 8000), ("Axle1_Command", 1.0, 9000)]
+        assert g.refused == [0, 0, 1, 0] and g.sent == [2, 2, 1, 2]
+    finally:
+        b.close()

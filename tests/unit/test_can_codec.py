@@ -216,3 +216,66 @@ def test_command_frame_carries_the_stamp_as_sample_time():
     for stamp_ns in (0, 1_234_567_000, 17_000_000_000, 2**40):
         values = DB.decode_message(*codec.encode_command(0, 1.0, stamp_ns))
         assert values["SampleTime"] == (stamp_ns // 1000) % (1 << 24)
+
+
+# -- wheel_speed's effort: T_N,i per axle for one controller serving N axles ---------------------
+def test_a_shared_namespace_needs_an_effort_source_and_the_torque_must_come_from_the_wheel_speed_frame():
+    values = GP.defaults()
+    joints = [f"axle_{i}" for i in range(1, 5)]
+    with pytest.raises(GatewayConfigError, match="wheel_speed_effort to motor_map or signal"):
+        SignalMap.from_patterns(joints, [""], range(1, 5), GP.patterns(values))
+    shared = SignalMap.from_patterns(joints, [""], range(1, 5), GP.patterns(values), effort="motor_map")
+    assert shared.groups() == {"": (0, 1, 2, 3)} and [a.namespace for a in shared.axles] == [""] * 4
+    assert SignalMap.from_patterns(joints, joints, range(1, 5), GP.patterns(values)).groups() == {
+        j: (i,) for i, j in enumerate(joints)}
+    with pytest.raises(GatewayConfigError, match="needs map.motor_torque_nm"):
+        SignalMap.from_patterns(joints, [""], range(1, 5), GP.patterns(values), effort="signal")
+    # i_q from another frame than the wheel speed: the effort would be another cycle's torque
+    elsewhere = GP.patterns({**values, "map.motor_current_q_a": "Axle{n}_Status.CurrentD"})
+    with pytest.raises(GatewayConfigError, match="must be in the wheel speed's frame"):
+        SignalMap.from_patterns(joints, [""], range(1, 5), elsewhere, effort="motor_map")
+    torque = GP.patterns({**values, "map.motor_torque_nm": "Axle{n}_Status.CurrentD"})
+    with pytest.raises(GatewayConfigError, match="must be in the wheel speed's frame"):
+        SignalMap.from_patterns(joints, [""], range(1, 5), torque, effort="signal")
+    assert GP.validate({"wheel_speed_effort": "signal"}) == [
+        "wheel_speed_effort signal needs map.motor_torque_nm (the drive's torque signal)"]
+    assert GP.validate({"wheel_speed_effort": "held"})  # not a choice
+    assert GP.validate({"motor.gear_efficiency": 1.5})  # the controller's own range
+
+
+@settings(max_examples=200, deadline=None)
+@given(i_q=st.floats(-1600.0, 1600.0), i_d=st.floats(-1600.0, 1600.0), pmsm=st.booleans())
+def test_the_effort_is_the_controllers_motor_map_of_the_frames_currents(i_q, i_d, pmsm):
+    """motor_map: T_N = CurrentToTorque.torque_nm(i_q, i_d), the same object and arithmetic the
+    controller applies with torque_input motor_current (one copy of the map)."""
+    from railslip_control.runtime.parameters import current_map
+    from railslip_msgs_py.gateways.can_codec import ReportedTorque
+
+    values = {**GP.defaults(), "motor.type": "pmsm" if pmsm else "linear", "motor.inductance_d_h": 2e-3}
+    motor = GP.motor_map(values)
+    assert motor == current_map(values)
+    rt = ReportedTorque("motor_map", motor, 1, current_d_max_age_s=0.03)
+    rt.on_current_d(0, i_d, 10.0)
+    torque, why = rt.torque_nm(0, {"motor_current_q_a": i_q}, 10.02)
+    assert why == "" and torque == motor.torque_nm(i_q, i_d if pmsm else 0.0)
+
+
+def test_a_stale_or_missing_current_d_gives_no_pmsm_torque_and_the_linear_map_needs_none():
+    from railslip_control.models.motor_torque import CurrentToTorque
+    from railslip_msgs_py.gateways.can_codec import ReportedTorque
+
+    pmsm = ReportedTorque("motor_map", CurrentToTorque("pmsm", inductance_d_h=2e-3), 2, current_d_max_age_s=0.03)
+    assert pmsm.torque_nm(0, {"motor_current_q_a": 100.0}, 1.0) == (None, "current_d_never_received")
+    pmsm.on_current_d(0, -50.0, 1.0)
+    assert pmsm.torque_nm(0, {"motor_current_q_a": 100.0}, 1.029)[0] == CurrentToTorque(
+        "pmsm", inductance_d_h=2e-3).torque_nm(100.0, -50.0)
+    assert pmsm.torque_nm(0, {"motor_current_q_a": 100.0}, 1.031) == (None, "current_d_stale")  # never held
+    assert pmsm.torque_nm(1, {"motor_current_q_a": 100.0}, 1.0) == (None, "current_d_never_received")
+    assert pmsm.torque_nm(1, {"motor_current_q_a": 100.0}, 1.0, d_mapped=False)[1] == ""  # i_d not on the bus: 0
+    linear = ReportedTorque("motor_map", CurrentToTorque(), 1, current_d_max_age_s=0.03)
+    assert linear.torque_nm(0, {"motor_current_q_a": 100.0}, 5.0) == (CurrentToTorque().torque_nm(100.0), "")
+    signal = ReportedTorque("signal", None, 1)
+    assert signal.torque_nm(0, {"motor_torque_nm": -1234.5}, 0.0) == (-1234.5, "")
+    assert not ReportedTorque("none", None, 1).enabled
+    with pytest.raises(GatewayConfigError):
+        ReportedTorque("motor_map", None, 1)
