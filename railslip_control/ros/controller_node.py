@@ -238,8 +238,9 @@ class ControllerNode(LifecycleNode):
             try:
                 sample = decode(msg)
             except C.ContractError as exc:
-                core.reject(topic, "contract")
                 self.get_logger().warning(str(exc), throttle_duration_sec=1.0)
+                for out in core.reject(topic, "contract", C.stamp_ns(msg), self.clock_ns()):
+                    self._publish(out)  # a trigger with a good stamp: a ramp step, nothing held
                 return
             if topic == C.WHEEL_SPEED and core.steps == 0:
                 self._announce_desired_slip()
@@ -276,7 +277,7 @@ class ControllerNode(LifecycleNode):
                         samples.append(decode(msg, joints[i]))
                     except C.ContractError as exc:
                         samples.append(None)
-                        core.reject(topic, "contract")
+                        outs += [(i, out) for out in core.reject(topic, "contract", C.stamp_ns(msg), now)]
                         self.get_logger().warning(str(exc), throttle_duration_sec=1.0)
                 if self.vehicle is not None:
                     if topic == C.WHEEL_SPEED:
@@ -314,8 +315,9 @@ class ControllerNode(LifecycleNode):
         try:
             drive = self._drive_decoder(msg)
         except C.ContractError as exc:
-            core.reject(C.DRIVE_STATE, "contract")
             self.get_logger().warning(str(exc), throttle_duration_sec=1.0)
+            for out in core.reject(C.DRIVE_STATE, "contract", C.stamp_ns(msg), self.clock_ns()):
+                self._publish(out)  # a good stamp: a ramp step, nothing held
             return
         for out in core.offer_drive_state(drive, now_ns=self.clock_ns(), wall_ns=self.wall_ns()):
             self._publish(out)

@@ -45,6 +45,7 @@ from railslip_control.runtime import parameters as P
 from railslip_control.supervision.input_monitor import OUT_OF_ORDER, VALUE_REASONS, InputMonitor
 from railslip_msgs_py.contract.names import (
     DESIRED_SLIP,
+    DRIVE_STATE,
     MOTOR_CURRENT,
     STATUS_CODES,
     TRACTION_DEMAND,
@@ -184,9 +185,17 @@ class ControllerCore:
         self.law.command_nm = 0.0
 
     # -- samples --------------------------------------------------------------------------------
-    def reject(self, topic: str, reason: str) -> None:
-        """A message that could not even be decoded (the node's contract check)."""
+    def reject(self, topic: str, reason: str, stamp_ns: int | None = None,
+               now_ns: int | None = None) -> list[StepOutput]:
+        """A message that could not even be decoded (the node's contract check: no joint of this
+        core, empty or short arrays, a drive_state that breaks its layout). When it is a trigger
+        (wheel_speed, drive_state) with a stamp (``stamp_ns``) that can be trusted, it is answered
+        with a ramp step (``invalid_input``), as a trigger with a bad value is: the last torque is
+        not held until the watchdog. Returns that step (or nothing)."""
         self.monitor.reject(topic, reason)
+        if stamp_ns is None or topic not in (WHEEL_SPEED, DRIVE_STATE):
+            return []
+        return self._answer_rejected(WHEEL_SPEED, int(stamp_ns), reason, now_ns)
 
     def offer(self, topic: str, sample, now_ns: int | None = None, wall_ns: int | None = None) -> list[StepOutput]:
         """Take one decoded sample (``now_ns``: the node clock, ``wall_ns``: a steady clock; both
@@ -199,7 +208,7 @@ class ControllerCore:
     def _offer(self, topic: str, sample, now_ns: int | None, wall_ns: int | None) -> list[StepOutput]:
         reason = self.monitor.offer(topic, sample, now_ns)
         if reason is not None:
-            return self._answer_rejected(topic, sample, reason, now_ns)
+            return self._answer_rejected(topic, sample.stamp_ns, reason, now_ns)
         if topic != WHEEL_SPEED:
             return self._try_step(force=False)
         if wall_ns is not None:
@@ -223,14 +232,13 @@ class ControllerCore:
                 self.offer(topic, sample, now_ns, wall_ns)
         return self.offer(WHEEL_SPEED, drive.wheel_speed, now_ns, wall_ns)
 
-    def _answer_rejected(self, topic, sample, reason, now_ns) -> list[StepOutput]:
+    def _answer_rejected(self, topic, t_ns, reason, now_ns) -> list[StepOutput]:
         """A rejected wheel-speed sample is answered with a ramp towards 0 (a gateway gets its
         answer; nothing is held) when its stamp can be trusted: its value was bad (``invalid_input``)
         or it is the second or later of a run of increasing samples behind the time base (a
         gateway restart: ``resync``, until the new time base is taken). It never feeds the watchdog."""
         if topic != WHEEL_SPEED or self._wd_kind:
             return []
-        t_ns = sample.stamp_ns
         if reason == OUT_OF_ORDER and self.monitor.chain_length(topic) >= 2:
             status = "resync"
             if self.status != "resync":

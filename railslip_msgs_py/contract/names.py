@@ -17,6 +17,15 @@ DIAGNOSTICS = "/diagnostics"  # diagnostic_msgs/DiagnosticArray
 # every topic above (the recorder's defaults and security/policy.xml are checked against it)
 TOPICS = (WHEEL_SPEED, VEHICLE_VELOCITY, VEHICLE_ACCELERATION, MOTOR_CURRENT, DESIRED_SLIP, DRIVE_STATE,
           TORQUE_COMMAND, TRACTION_DEMAND, CONTROLLER_STATE, GROUND_TRUTH, CLOCK, DIAGNOSTICS)
+# the ROS type of every topic above, as a bag names it (pkg/msg/Type)
+TOPIC_TYPES = {
+    WHEEL_SPEED: "sensor_msgs/msg/JointState", VEHICLE_VELOCITY: "geometry_msgs/msg/TwistStamped",
+    VEHICLE_ACCELERATION: "geometry_msgs/msg/AccelStamped", MOTOR_CURRENT: "geometry_msgs/msg/Vector3Stamped",
+    DESIRED_SLIP: "geometry_msgs/msg/Vector3Stamped", DRIVE_STATE: "sensor_msgs/msg/JointState",
+    TORQUE_COMMAND: "sensor_msgs/msg/JointState", TRACTION_DEMAND: "sensor_msgs/msg/JointState",
+    CONTROLLER_STATE: "sensor_msgs/msg/JointState", GROUND_TRUTH: "sensor_msgs/msg/JointState",
+    CLOCK: "rosgraph_msgs/msg/Clock", DIAGNOSTICS: "diagnostic_msgs/msg/DiagnosticArray",
+}
 
 DEFAULT_AXLE = "axle_1"
 BASE_FRAME = "base_link"

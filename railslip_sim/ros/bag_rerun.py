@@ -41,6 +41,9 @@ def rerun(path: str | Path, values: dict, out: str | Path | None = None) -> dict
     inputs = SENSOR_TOPICS + (N.DRIVE_STATE,) + ((N.TRACTION_DEMAND,) if demand_topic else ())
     for msg in reader:
         short = msg.topic.rsplit("/", 1)[-1]
+        if (short == N.TORQUE_COMMAND or short in inputs) and msg.type != N.TOPIC_TYPES[short]:
+            raise BagError(f"{msg.topic} is {msg.type} in the bag; the contract's {short} is "
+                           f"{N.TOPIC_TYPES[short]} (docs/contract.md): not re-run")
         if short == N.TORQUE_COMMAND:
             try:
                 command = C.torque_command_from_msg(decode(msg), axle)
@@ -78,7 +81,7 @@ def rerun(path: str | Path, values: dict, out: str | Path | None = None) -> dict
             writer.add_topic(name, sensor_types[short], offered, channels[name].metadata.get("topic_type_hash", ""))
         for name in outputs.values():
             writer.add_topic(name, "sensor_msgs/msg/JointState", [])
-    commands = {}
+    commands, rejected, contract_errors = {}, {}, {}
     # Sensor samples in stamp order, wheel speed last within a stamp: the order in which they were
     # taken. (A recorder receives different topics in no guaranteed order.)
     samples.sort(key=lambda item: (item[0], item[1]))
@@ -87,9 +90,12 @@ def rerun(path: str | Path, values: dict, out: str | Path | None = None) -> dict
             writer.write(msg.topic, msg.log_time_ns, msg.data)
         try:
             sample = decoders[short](decoded)
-        except C.ContractError as exc:
-            raise BagError(f"{msg.topic} at {msg.log_time_ns} ns: {exc}") from None
-        steps = core.offer_drive_state(sample) if short == N.DRIVE_STATE else core.offer(short, sample)
+        except C.ContractError as exc:  # rejected as the node rejects it (a trigger: a ramp step), counted
+            rejected.setdefault(short, f"{msg.topic} at {msg.log_time_ns} ns: {exc}")
+            contract_errors[short] = contract_errors.get(short, 0) + 1
+            steps = core.reject(short, "contract", C.stamp_ns(decoded))
+        else:
+            steps = core.offer_drive_state(sample) if short == N.DRIVE_STATE else core.offer(short, sample)
         for step in steps:
             commands[step.stamp_ns] = step.command_nm
             if writer is not None:
@@ -102,7 +108,8 @@ def rerun(path: str | Path, values: dict, out: str | Path | None = None) -> dict
     common = sorted(set(commands) & set(recorded))
     diff = max((abs(commands[k] - recorded[k]) for k in common), default=float("nan"))
     return {"commands": commands, "recorded": recorded, "compared": len(common), "max_difference_nm": diff,
-            "truncated": reader.truncated}
+            "truncated": reader.truncated, "problem": reader.problem, "contract_errors": contract_errors,
+            "first_contract_error": rejected}
 
 
 def _offered_qos(channel) -> list[dict]:
@@ -314,6 +321,11 @@ def rerun_main(argv: list[str] | None = None) -> int:
     except (BagError, ValueError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
+    if result["truncated"]:
+        print(f"warning: {args.bag} is truncated ({result['problem']}); re-ran the complete chunks", file=sys.stderr)
+    for short, count in result["contract_errors"].items():
+        print(f"warning: {count} {short} messages break the contract and were rejected, as the node rejects them "
+              f"(the first: {result['first_contract_error'][short]})", file=sys.stderr)
     print(f"{len(result['commands'])} steps re-run; against {result['compared']} recorded commands the "
           f"largest difference is {result['max_difference_nm']:.3g} N m")
     if args.out is not None:

@@ -238,10 +238,22 @@ def test_bad_input_is_rejected_counted_and_never_acted_on(ros):
     before = ros.states[mark - 1]["torque_command_nm"]
     assert abs(held[0]["torque_command_nm"] - before) <= RAMP_NM_S * 1e-3 + 1e-6
     assert abs(held[0]["torque_command_nm"]) < abs(before)
+    # a wheel speed without this axle's joint (a good stamp) breaks the contract: answered with the
+    # next ramp step at once too (before, nothing was answered and the torque was held until the watchdog)
+    k += 1
+    ros.velocity.publish(C.vehicle_velocity_msg(ros.stamp(k * PERIOD_NS), 10.0))
+    ros.current.publish(C.motor_current_msg(ros.stamp(k * PERIOD_NS), 760.0))
+    ros.wheel.publish(C.wheel_speed_msg(ros.stamp(k * PERIOD_NS), {"axle_9": 17.6}))
+    ros.spin_until(lambda: any(s["stamp_ns"] == k * PERIOD_NS for s in ros.states[mark:]), 10.0,
+                   "the answer to the wheel speed without axle_1")
+    held = steps_since(mark)
+    assert [s["status_code"] for s in held] == [CODES["invalid_input"]] * 2
+    assert abs(held[1]["torque_command_nm"]) < abs(held[0]["torque_command_nm"])
+    assert abs(held[1]["torque_command_nm"] - held[0]["torque_command_nm"]) <= RAMP_NM_S * 1e-3 + 1e-6
     # out of order: a wheel-speed sample older than the last one is not answered at all
     ros.wheel.publish(C.wheel_speed_msg(ros.stamp((k - 10) * PERIOD_NS), {C.DEFAULT_AXLE: 17.6}))
     ros.spin_for(0.2)
-    assert len(steps_since(mark)) == 1
+    assert len(steps_since(mark)) == 2
     n_states = len(ros.states)
     # stale: velocity stops, wheel speed goes on -> torque ramps down, status stale_input
     k = _feed(ros, k + 1, 60, skip=(C.VEHICLE_VELOCITY,))
@@ -261,6 +273,7 @@ def test_bad_input_is_rejected_counted_and_never_acted_on(ros):
     assert counts["rejected.motor_current.non_finite"] == "1"
     assert counts["rejected.wheel_speed.non_finite"] == "1"
     assert counts["rejected.wheel_speed.out_of_order"] == "1"
+    assert counts["rejected.wheel_speed.contract"] == "1"
 
 
 def test_watchdog_ramps_torque_to_zero_when_the_simulator_dies(ros, tmp_path):

@@ -20,6 +20,7 @@ from railslip_control.supervision.input_monitor import FUTURE, OUT_OF_ORDER, REP
 from railslip_msgs_py.contract.messages import Sample
 from railslip_msgs_py.contract.names import (
     DESIRED_SLIP,
+    DRIVE_STATE,
     MOTOR_CURRENT,
     VEHICLE_ACCELERATION,
     VEHICLE_VELOCITY,
@@ -307,3 +308,34 @@ def test_live_updates_cannot_pass_the_hard_limits(changes, words):
     reasons = core.update(changes)
     assert reasons and all(w in "; ".join(reasons) for w in words), reasons
     assert core.values["limits.torque_max_nm"] == T_MAX and core.values["watchdog_timeout_s"] == 0.1
+
+
+@pytest.mark.parametrize("topic", [WHEEL_SPEED, DRIVE_STATE])
+def test_a_trigger_that_breaks_the_contract_is_answered_with_a_ramp_not_held_until_the_watchdog(topic):
+    """A wheel_speed without this core's joint (a wrong name, empty or short arrays) or a drive_state
+    that breaks its layout, with a good stamp: answered at once with a ramp step towards 0, as a NaN
+    wheel speed is (before, nothing was answered and the last torque was held for watchdog_timeout_s);
+    a contract error with a stamp that cannot be trusted (out of order, repeated, future) is not."""
+    core = core_for("theorem3")
+    for k in range(1, 51):
+        feed(core, k, now_ns=k * MS)
+    before = core.applied_nm
+    assert abs(before) > 1000.0
+    outs = []
+    for k in range(51, 151):
+        for other, sample in ((VEHICLE_VELOCITY, Sample(k * MS, 10.0)), (MOTOR_CURRENT, Sample(k * MS, 760.0, 0.0))):
+            core.offer(other, sample, k * MS)
+        outs += core.reject(topic, "contract", k * MS, k * MS)
+    assert len(outs) == 100 and {o.status for o in outs} == {"invalid_input"}
+    torques = [abs(o.command_nm) for o in outs]
+    assert abs(outs[0].command_nm - before) <= RAMP * 1e-3 + 1e-6 and torques[0] < abs(before)
+    assert all(b <= a for a, b in zip(torques, torques[1:])) and torques[-1] < abs(before) - 50 * RAMP * 1e-3
+    assert core.monitor.rejected[topic]["contract"] == 100
+    # untrusted stamps: not answered (an old one, the same as the last answer, one from the future)
+    assert core.reject(topic, "contract", 10 * MS, 151 * MS) == []
+    assert core.reject(topic, "contract", 150 * MS, 151 * MS) == []
+    assert core.reject(topic, "contract", 10**12, 151 * MS) == []
+    assert core.reject(VEHICLE_VELOCITY, "contract", 152 * MS, 152 * MS) == []  # not a trigger
+    # good samples again: the law ramps in
+    later = steps(core, 152, 20)
+    assert later and all(math.isfinite(o.command_nm) for o in later)

@@ -1,0 +1,108 @@
+# SPDX-License-Identifier: Apache-2.0
+"""A re-run of a faulty recording: a wheel_speed that breaks the contract (a wrong joint name, empty
+arrays) is rejected as the node rejects it and answered with a ramp step, the re-run goes on (before,
+one such message aborted the whole re-run, so a faulty run could not be replayed); a topic of the
+wrong type is a clear error naming it and both types (before: an AttributeError traceback); a
+truncated bag is re-run as far as it goes, with a warning (before: silently)."""
+
+import dataclasses
+from pathlib import Path
+
+import pytest
+
+pytest.importorskip("rclpy")
+
+from rclpy.serialization import deserialize_message, serialize_message  # noqa: E402
+from sensor_msgs.msg import JointState  # noqa: E402
+from std_msgs.msg import Float64  # noqa: E402
+
+from railslip_control.runtime.parameters import current_map, load_params_file, make_estimator, make_law  # noqa: E402
+from railslip_msgs_py.bag.mcap_bag import BagError, BagReader, BagWriter  # noqa: E402
+from railslip_msgs_py.contract import messages as C  # noqa: E402
+from railslip_sim.ros import bag_rerun  # noqa: E402
+from railslip_sim.scenarios.loader import load_scenario  # noqa: E402
+from railslip_sim.scenarios.runner import run_closed_loop  # noqa: E402
+
+CONFIG = Path(__file__).resolve().parents[2] / "config"
+BAD = range(200, 260)  # wheel_speed samples 200..259 broken
+
+
+@pytest.fixture(scope="module")
+def recorded(tmp_path_factory):
+    cfg = load_scenario(CONFIG / "ep07_sec3.yaml")
+    values = load_params_file(CONFIG / "ep07_theorem3.yaml")
+    traces = run_closed_loop(cfg.make_plant(), make_law(values), dataclasses.replace(cfg.scenario, duration_s=0.4),
+                             estimator=make_estimator(values))
+    return bag_rerun.write_run_bag(traces, tmp_path_factory.mktemp("rec") / "bag", current_map(values)), values
+
+
+def rewrite(src, dst, change):
+    """A copy of bag ``src`` with change(topic, index of the message on its topic, type, data) ->
+    (type, data)."""
+    writer, seen = BagWriter(dst), {}
+    for msg in BagReader(src):
+        i = seen.get(msg.topic, -1) + 1
+        typ, data = change(msg.topic, i, msg.type, msg.data)
+        if i == 0:
+            writer.add_topic(msg.topic, typ, [])
+        seen[msg.topic] = i
+        writer.write(msg.topic, msg.log_time_ns, data, msg.log_time_ns)
+    writer.close()
+    return dst
+
+
+def test_a_wheel_speed_that_breaks_the_contract_is_rejected_and_answered_with_a_ramp(recorded, tmp_path, capsys):
+    bag, values = recorded
+
+    def wrong_joint(topic, i, typ, data):
+        if topic == "/wheel_speed" and i in BAD:
+            msg = deserialize_message(data, JointState)
+            msg.name = ["axle_9"] if i % 2 else []
+            msg.velocity = list(msg.velocity) if i % 2 else []
+            data = serialize_message(msg)
+        return typ, data
+
+    faulty = rewrite(bag, tmp_path / "faulty", wrong_joint)
+    good = bag_rerun.rerun(bag, values)
+    result = bag_rerun.rerun(faulty, values, tmp_path / "out")
+    assert result["contract_errors"] == {"wheel_speed": len(BAD)}
+    assert len(result["commands"]) == len(good["commands"])  # every sample answered, the bad ones too
+    stamps = sorted(result["commands"])
+    bad = [result["commands"][stamps[i]] for i in BAD]
+    before = good["commands"][stamps[BAD[0] - 1]]
+    ramp = values["limits.torque_ramp_nm_s"] * values["control_period_s"]
+    assert abs(bad[0] - before) <= ramp + 1e-6 and abs(bad[0]) < abs(before)
+    assert all(abs(b) <= abs(a) for a, b in zip(bad, bad[1:]))  # towards 0, never held
+    assert abs(bad[-1]) <= abs(before) - (len(BAD) - 1) * ramp + 1e-6 or bad[-1] == 0.0
+    states = [C.named_vector_from_msg(bag_rerun.decoder()(m)) for m in BagReader(tmp_path / "out")
+              if m.topic == "/controller_state"]
+    assert {int(s["status_code"]) for s in states[BAD[0]:BAD[-1] + 1]} == {C.STATUS_CODES["invalid_input"]}
+    assert bag_rerun.rerun_main([str(faulty), "--controller", str(CONFIG / "ep07_theorem3.yaml")]) == 0
+    err = capsys.readouterr().err
+    assert f"{len(BAD)} wheel_speed messages break the contract" in err and "axle_1" in err
+
+
+def test_a_topic_of_the_wrong_type_is_a_clear_error(recorded, tmp_path, capsys):
+    bag, values = recorded
+
+    def float_velocity(topic, i, typ, data):
+        if topic == "/vehicle_velocity":
+            return "std_msgs/msg/Float64", serialize_message(Float64(data=10.0))
+        return typ, data
+
+    faulty = rewrite(bag, tmp_path / "faulty", float_velocity)
+    with pytest.raises(BagError, match="vehicle_velocity is std_msgs/msg/Float64.*geometry_msgs/msg/TwistStamped"):
+        bag_rerun.rerun(faulty, values)
+    assert bag_rerun.rerun_main([str(faulty), "--controller", str(CONFIG / "ep07_theorem3.yaml")]) == 2
+    assert "std_msgs/msg/Float64" in capsys.readouterr().err
+
+
+def test_a_truncated_bag_is_re_run_as_far_as_it_goes_with_a_warning(recorded, tmp_path, capsys):
+    bag, _ = recorded
+    cut = tmp_path / "cut"
+    cut.mkdir()
+    data = next(Path(bag).glob("*.mcap")).read_bytes()
+    (cut / "cut_0.mcap").write_bytes(data[: len(data) // 2])
+    assert bag_rerun.rerun_main([str(cut), "--controller", str(CONFIG / "ep07_theorem3.yaml")]) == 0
+    out = capsys.readouterr()
+    assert "truncated" in out.err and "steps re-run" in out.out
