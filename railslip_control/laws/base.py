@@ -374,10 +374,10 @@ class AdaptiveSlipController(SlipLaw):
         return self.loop.filter_state
 
     def state_finite(self) -> bool:
-        # a plain chain: a generator costs ~0.4 us a step
-        (c_mu, c_f1, c_f2), (a_1, a_2), (h_c, h_s), isfinite = self.theta, self.a, self.theta_h, math.isfinite
-        return (isfinite(c_mu) and isfinite(c_f1) and isfinite(c_f2) and isfinite(a_1) and isfinite(a_2)
-                and isfinite(h_c) and isfinite(h_s))
+        # x - x is 0 for every finite x and NaN for +-inf and NaN, so the sum is 0 exactly when all are
+        # finite: floats only, no call (seven math.isfinite calls cost ~30 ns more a step, a generator ~0.4 us)
+        (c_mu, c_f1, c_f2), (a_1, a_2), (h_c, h_s) = self.theta, self.a, self.theta_h
+        return (c_mu - c_mu + c_f1 - c_f1 + c_f2 - c_f2 + a_1 - a_1 + a_2 - a_2 + h_c - h_c + h_s - h_s) == 0.0
 
     def adaptive_state(self) -> tuple[float, float, float, float, float, float]:
         th, a = self.theta, self.a
@@ -417,30 +417,49 @@ class AdaptiveSlipController(SlipLaw):
 
     def _outer(self, omega_rad_s, v_m_s, s_d, dt_s, accel_m_s2, s_d_rate_1_s):
         """Steps 0 and 2: the (filtered) v, the slip s and the outer loop's (e, xi, T_Nd, alpha);
-        returns (v, s, outer); shared by every law that specialises the torque loop."""
+        returns (v, s, outer); shared by every law that specialises the torque loop (the paper's laws
+        run the same lines written out in :meth:`_track`)."""
         g = self.settings
         if g.velocity_filter_hz > 0.0:
             v_m_s = self._filtered_velocity(v_m_s, dt_s)
         s = slip(omega_rad_s, v_m_s, self.model.wheel_radius_m)
-        k = g.k
-        if g.k_reference_speed_m_s > 0.0 and abs(v_m_s) < g.k_reference_speed_m_s:  # K (v_K/v)^2 below v_K
-            ratio = g.k_reference_speed_m_s / abs(v_m_s)
-            k = min(k * ratio * ratio, K_SCHEDULE_MAX * k)
+        k = g.k if g.k_reference_speed_m_s <= 0.0 else self._scheduled_k(g, v_m_s)
         e, xi, t_nd, alpha = self.tracking.outer(
             self.theta, k, s, omega_rad_s, v_m_s, accel_m_s2, s_d, s_d_rate_1_s)
-        if g.harmonic_hz > 0.0:  # c_mu's harmonic: T_Nd of (16)/(49) with c_mu + h(t)
-            ph = self._harmonic_phase
-            h = self.theta_h[0] * math.cos(ph) + self.theta_h[1] * math.sin(ph)
-            t_nd -= h * xi[0] / self.tracking.input_gain(v_m_s)
+        if g.harmonic_hz > 0.0:
+            t_nd = self._with_harmonic(t_nd, xi[0], v_m_s)
         return v_m_s, s, (e, xi, t_nd, alpha)
 
-    def step(self, omega_rad_s: float, v_m_s: float, torque_nm: float, s_d: float, dt_s: float,
-             accel_m_s2: float = 0.0, s_d_rate_1_s: float = 0.0) -> float:
-        """The template step (:class:`SlipLaw`), then the harmonic's phase advanced by dt."""
-        t_z = super().step(omega_rad_s, v_m_s, torque_nm, s_d, dt_s, accel_m_s2, s_d_rate_1_s)
-        hz = self.settings.harmonic_hz
+    @staticmethod
+    def _scheduled_k(g: Gains, v_m_s: float) -> float:
+        """K of the outer loop, scheduled as K (v_K/v)^2 below v_K = Gains.k_reference_speed_m_s > 0
+        (at most K_SCHEDULE_MAX K)."""
+        k = g.k
+        if abs(v_m_s) < g.k_reference_speed_m_s:
+            ratio = g.k_reference_speed_m_s / abs(v_m_s)
+            k = min(k * ratio * ratio, K_SCHEDULE_MAX * k)
+        return k
+
+    def _with_harmonic(self, t_nd: float, xi_1: float, v_m_s: float) -> float:
+        """T_Nd of (16)/(49) with c_mu + h(t), h the harmonic of c_mu (Gains.harmonic_hz > 0)."""
+        ph = self._harmonic_phase
+        h = self.theta_h[0] * math.cos(ph) + self.theta_h[1] * math.sin(ph)
+        return t_nd - h * xi_1 / self.tracking.input_gain(v_m_s)
+
+    # The harmonic's phase 2 pi f_h t advances by dt every step, in band or not: at the end of
+    # _adapt on a tracked step, in _leave_band on a guarded one, after _restart on a failed one (the
+    # three ways out of the template's step; an override of step() around the template would cost
+    # every step a call).
+    def _advance_harmonic(self, hz: float, dt_s: float) -> None:
         if hz > 0.0 and math.isfinite(dt_s) and dt_s > 0.0:
             self._harmonic_phase = math.fmod(self._harmonic_phase + 2.0 * math.pi * hz * dt_s, 2.0 * math.pi)
+
+    def _leave_band(self) -> None:
+        self._advance_harmonic(self.settings.harmonic_hz, self._dt_s)  # _dt_s: dt, or 0 when not finite
+
+    def _restart(self, s_d: float, dt_s: float) -> float:
+        t_z = super()._restart(s_d, dt_s)
+        self._advance_harmonic(self.settings.harmonic_hz, dt_s)
         return t_z
 
     def _adapt_harmonic(self, e: float, xi0: float, leak: float, rate: float) -> None:
@@ -462,8 +481,19 @@ class AdaptiveSlipController(SlipLaw):
         th[1] += gain * (e * xi0 * math.sin(ph) - leak * th[1])
 
     def _track(self, omega_rad_s, v_m_s, torque_nm, s_d, dt_s, accel_m_s2, s_d_rate_1_s) -> float:
-        """Steps 0, 2 and 3 of the module docstring: (filtered) v, outer loop, torque loop."""
-        v_m_s, s, (e, xi, t_nd, alpha) = self._outer(omega_rad_s, v_m_s, s_d, dt_s, accel_m_s2, s_d_rate_1_s)
+        """Steps 0, 2 and 3 of the module docstring: (filtered) v, outer loop, torque loop.
+
+        Steps 0 and 2 are :meth:`_outer`'s lines written out (its call, arguments and nested
+        result cost every step ~30 bytecodes)."""
+        g = self.settings
+        if g.velocity_filter_hz > 0.0:  # step 0
+            v_m_s = self._filtered_velocity(v_m_s, dt_s)
+        s = slip(omega_rad_s, v_m_s, self.model.wheel_radius_m)  # (4)
+        k = g.k if g.k_reference_speed_m_s <= 0.0 else self._scheduled_k(g, v_m_s)
+        e, xi, t_nd, alpha = self.tracking.outer(  # step 2: (6), (13), (16), (22) or (45)-(49)
+            self.theta, k, s, omega_rad_s, v_m_s, accel_m_s2, s_d, s_d_rate_1_s)
+        if g.harmonic_hz > 0.0:
+            t_nd = self._with_harmonic(t_nd, xi[0], v_m_s)
         if not self._in_band:
             self.loop.reset(t_nd)
             self._in_band = True
@@ -479,7 +509,12 @@ class AdaptiveSlipController(SlipLaw):
         if not saturated:
             e_norm = math.sqrt(e * e + (e_t / g.torque_error_scale_nm) ** 2)
             leak = g.sigma * e_norm
-            rate = dt_s * self.tracking.adaptation_scale(v_m_s, g.adaptation_reference_speed_m_s)
+            ref = g.adaptation_reference_speed_m_s  # Gamma scaled by (v/v_ref)^2: the tracking's adaptation_scale,
+            if ref > 0.0 and self.tracking.adaptation_scaled:  # written out (a call costs the step ~50 ns)
+                ratio = v_m_s / ref
+                rate = dt_s * (ratio * ratio)
+            else:
+                rate = dt_s
             # theta_f += dt (e Gamma xi_f - sigma ||e|| Gamma theta_f), written out per entry (a loop or a
             # comprehension over three entries costs the step 0.3-1 us in CPython)
             c_mu, c_f1, c_f2 = self.theta
@@ -495,3 +530,5 @@ class AdaptiveSlipController(SlipLaw):
                 xi_t1, xi_t2 = xi_a
                 self.a = [a_1 + dt_s * u_1 * (e_t * xi_t1 - leak * a_1), a_2 + dt_s * u_2 * (e_t * xi_t2 - leak * a_2)]
         self.loop.advance(self.t_nd, dt_s)
+        if g.harmonic_hz > 0.0:  # dt is finite and > 0 here (the guard)
+            self._advance_harmonic(g.harmonic_hz, dt_s)

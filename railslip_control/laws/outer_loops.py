@@ -21,6 +21,7 @@ class SlipTracking:
     """
 
     name = "slip"
+    adaptation_scaled = True  # adaptation_scale is (v/v_ref)^2 (the template reads this flag on its hot path)
 
     def __init__(self, model: NominalModel) -> None:
         self.model = model
@@ -64,6 +65,7 @@ class SlipVelocityTracking:
     """
 
     name = "slip_velocity"
+    adaptation_scaled = False  # adaptation_scale is always 1
 
     def __init__(self, model: NominalModel) -> None:
         self.model = model

@@ -98,6 +98,7 @@ class CompensatedCommandFilterController(AdaptiveSlipController):
         self.chi_e = chi_e + dt_s * (-g.k * chi_e + b * (z - t_nd0) + b * chi_t)
         self.chi_t = chi_t + dt_s * (-g.k_ft * chi_t + g.p2 * (t_z_nm - raw_nm))
         self.loop.advance(self.t_nd, dt_s)
+        self._advance_harmonic(g.harmonic_hz, dt_s)
 
 
 class Theorem3CFB(CompensatedCommandFilterController):

@@ -153,6 +153,7 @@ class CommandFilter(TorqueInput):
         self.filter = FirstOrderFilter(gains.beta)
         # p_1, p_2 of (27), beta and K_FT read once (the loop is rebuilt on retune; command() runs every step)
         self.p1, self.p2, self.beta, self.k_ft = gains.p1, gains.p2, gains.beta, gains.k_ft
+        self._decay_dt_s, self._decay = -1.0, 0.0  # exp(-beta dt) of (34) for the last dt
 
     def reset(self, t_nd: float) -> None:
         self.filter.reset(t_nd)
@@ -166,7 +167,12 @@ class CommandFilter(TorqueInput):
         return t_z, e_ft, (xi_1, xi_2)
 
     def advance(self, t_nd: float, dt_s: float) -> None:
-        self.filter.advance(t_nd, dt_s)
+        """(34) over one sample, exact ZOH: z <- T_Nd + (z - T_Nd) exp(-beta dt) (FirstOrderFilter.advance
+        written out: one call less a step)."""
+        if dt_s != self._decay_dt_s:
+            self._decay_dt_s, self._decay = dt_s, math.exp(-self.filter.bandwidth_rad_s * dt_s)
+        f = self.filter
+        f.y = t_nd + (f.y - t_nd) * self._decay
 
     @property
     def filter_state(self) -> float:

@@ -8,6 +8,7 @@ from dataclasses import replace
 
 import pytest
 
+from railslip_control.laws.saturation_aware import Theorem3CFB
 from railslip_control.laws.settings import Gains, Limits
 from railslip_control.laws.theorems import Theorem3, Theorem6
 from railslip_control.models.nominal_models import NominalModel, xi_f_slip
@@ -57,6 +58,36 @@ def test_harmonic_shifts_t_nd_by_its_feedforward():
     h = 0.2 * math.cos(0.4 * math.pi) - 0.1 * math.sin(0.4 * math.pi)
     jv_r = MODEL.wheel_inertia_kg_m2 * v / MODEL.wheel_radius_m
     assert law.t_nd - paper.t_nd == pytest.approx(-jv_r * h * xi0, rel=1e-9)
+
+
+@pytest.mark.parametrize("cls", [Theorem3, Theorem6, Theorem3CFB])
+def test_harmonic_phase_advances_by_2_pi_f_dt_on_every_kind_of_step(cls):
+    """The phase 2 pi f_h t moves on by 2 pi f_h dt on each step, whichever way the step leaves the
+    template: tracked, clipped, guarded (below the band, non-finite input), restarted after an
+    arithmetic failure (from 0: the restart starts the state afresh); not on a step with no valid dt."""
+    hz = 2.0
+    law = cls(MODEL, Gains(harmonic_hz=hz, gamma_harmonic=0.0), replace(LIMITS, torque_max_nm=1e9))
+    step = 2.0 * math.pi * hz * DT
+    expected = 0.0
+    cases = [((17.6, 10.0, 40_000.0), "tracking"), ((17.6, 0.5, 0.0), "below_band"),
+             ((math.nan, 10.0, 40_000.0), "invalid_input"), ((17.6, 10.0, 40_000.0), "tracking")]
+    for (omega, v, t_n), status in cases * 3:
+        law.step(omega, v, t_n, 0.1, DT)
+        expected = math.fmod(expected + step, 2.0 * math.pi)
+        assert law.status == status
+        assert law._harmonic_phase == pytest.approx(expected, abs=1e-12)
+    law.limits = replace(LIMITS, torque_max_nm=1.0)  # clipped: adaptation frozen, the phase still moves
+    law.step(17.6, 10.0, 40_000.0, 0.1, DT)
+    assert law.status == "saturated"
+    assert law._harmonic_phase == pytest.approx(math.fmod(expected + step, 2.0 * math.pi), abs=1e-12)
+    before = law._harmonic_phase
+    for dt in (0.0, -DT, math.nan):
+        law.step(17.6, 10.0, 40_000.0, 0.1, dt)
+        assert law.status == "invalid_input" and law._harmonic_phase == before
+    law.theta = [math.inf, 1.0, 1.0]  # a non-finite command: the law restarts
+    law.step(17.6, 10.0, 40_000.0, 0.1, DT)
+    assert law.restarts == 1 and law.theta == [1.0, 1.0, 1.0]
+    assert law._harmonic_phase == pytest.approx(step, abs=1e-12)
 
 
 def test_harmonic_adapts_like_c_mu_with_a_rotated_regressor():
