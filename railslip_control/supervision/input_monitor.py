@@ -8,7 +8,9 @@ A sample is rejected, counted by reason and never used when (checked in this ord
 - ``implausible``: a value is beyond its plausibility limit (``plausibility.*``);
 - ``future``: it is stamped more than ``future_tolerance_ns`` ahead of the node's clock;
 - ``too_old``: it is stamped more than ``max_age_ns`` behind the node's clock;
-- ``repeated``: its stamp equals the last accepted one of the same stream;
+- ``repeated``: its stamp equals the last accepted one of the same stream (a second delivery of
+  that very sample, same values, is counted but leaves the stream trusted; other values under the
+  same stamp make it untrusted until its next accepted sample, as every other reason does);
 - ``out_of_order``: its stamp is before the last accepted one of the same stream.
 The node's clock is ROS time (sim time under use_sim_time); without one (the offline re-run, a
 sim clock that has not started) the two clock rules are skipped.
@@ -109,6 +111,12 @@ class InputMonitor:
             self.events[f"{TIME_BASE_RESYNC}.{topic}"] += 1
             reason = None
         if reason is not None:
+            previous = self.latest.get(topic)
+            if reason == REPEATED and (sample.value, sample.extra) == (previous.value, previous.extra):
+                # a second delivery of the accepted sample (a frame seen twice, a sample re-sent): not
+                # used again, counted, but the accepted one stays trusted (the step is not held for it)
+                self.rejected[topic][reason] += 1
+                return reason
             return self.reject(topic, reason)
         self._chain.pop(topic, None)
         self.latest[topic] = sample

@@ -339,3 +339,36 @@ def test_a_trigger_that_breaks_the_contract_is_answered_with_a_ramp_not_held_unt
     # good samples again: the law ramps in
     later = steps(core, 152, 20)
     assert later and all(math.isfinite(o.command_nm) for o in later)
+
+
+def _deliver(core, k, twice):
+    """Sample k as a slower bus delivers it: the current every second sample and after the wheel
+    speed (so the step waits for it, or is forced by the next wheel speed), each message ``twice``."""
+    t, out = k * MS, []
+    order = [(VEHICLE_VELOCITY, Sample(t, 10.0)), (VEHICLE_ACCELERATION, Sample(t, 3.0)), (WHEEL_SPEED, Sample(t, 17.6))]
+    if k % 2 == 0:
+        order.append((MOTOR_CURRENT, Sample(t, 760.0, 0.0)))
+    for topic, sample in order:
+        for _ in range(2 if twice else 1):
+            out += core.offer(topic, sample)
+    return out
+
+
+@pytest.mark.parametrize("law", ["theorem3", "theorem6"])
+def test_every_sample_delivered_twice_gives_the_same_commands_as_once(law):
+    """A second delivery of each sample (a bus frame seen twice, a lockstep simulator re-sending the
+    sample in flight) is counted as repeated and changes nothing: the same commands and statuses.
+    Before, the repeated current marked that input untrusted, and a step forced by the next wheel
+    speed before the next current was held (invalid_input): the torque ramped to 0. A
+    repeat with other values under the same stamp still makes the input untrusted."""
+    once, twice = core_for(law), core_for(law)
+    a, b = [], []
+    for k in range(1, 301):
+        a += _deliver(once, k, False)
+        b += _deliver(twice, k, True)
+    assert [o.command_nm for o in b] == [o.command_nm for o in a] and len(a) >= 290
+    assert [o.status for o in b] == [o.status for o in a] and "invalid_input" not in {o.status for o in b}
+    assert twice.monitor.rejected[MOTOR_CURRENT]["repeated"] == 150
+    assert twice.monitor.rejected[WHEEL_SPEED]["repeated"] == 300
+    twice.offer(VEHICLE_VELOCITY, Sample(300 * MS, 11.0))  # the same stamp, another value
+    assert VEHICLE_VELOCITY in twice.monitor.rejected_inputs()
