@@ -51,7 +51,7 @@ import time
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[2]
-sys.path[:0] = [str(REPO), str(REPO / "tests")]
+sys.path[:0] = [str(REPO), str(REPO / "tests"), str(REPO / "tests/bench")]
 
 # -- ping-pongs -----------------------------------------------------------------------------------
 _MESSAGES = """
@@ -286,28 +286,38 @@ def ping_pong(kind: str, domain: int, n: int, timeout_s: float = 60.0,
 
 
 # -- the closed loop --------------------------------------------------------------------------
-def _node(module: str, params: Path, *overrides: str) -> list[str]:
-    cmd = [sys.executable, "-m", module, "--ros-args", "--params-file", str(params)]
+def _node(module: str, params: Path, *overrides: str, trace: Path | None = None) -> list[str]:
+    """The node's command line; ``trace``: under tests/bench/realtime_trace.py's probes, writing there."""
+    if trace is None:
+        cmd = [sys.executable, "-m", module]
+    else:
+        role = "controller" if "controller" in module else "simulator"
+        cmd = [sys.executable, str(REPO / "tests/bench/realtime_trace.py"), role, str(trace)]
+    cmd += ["--ros-args", "--params-file", str(params)]
     for item in overrides:
         cmd += ["-p", item]
     return cmd
 
 
 def closed_loop(domain: int, scenario: Path, inputs: str, mode: str = "lockstep", timeout_s: float = 300.0,
-                controller: tuple[str, ...] = (), simulator: tuple[str, ...] = ()) -> tuple[str, float]:
+                controller: tuple[str, ...] = (), simulator: tuple[str, ...] = (),
+                trace: Path | None = None) -> tuple[str, float]:
     """Run simulator + controller; return (the simulator's log, the controller's CPU seconds
-    during the run less its idle rate)."""
+    during the run less its idle rate). ``trace``: both nodes under realtime_trace.py's probes,
+    their traces in ``trace``/sim.npz and ctl.npz (the controller's output in ctl.log)."""
     env = _env(domain)
+    ctl_out = open(trace / "ctl.log", "w") if trace else subprocess.DEVNULL
     ctl = subprocess.Popen(_node("railslip_control.ros.controller_node", REPO / "config/ep07_theorem3.yaml",
                                  "start_enabled:=true", "use_sim_time:=true", "require_desired_slip:=true",
-                                 f"input_topics:={inputs}", *controller),
-                           env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+                                 f"input_topics:={inputs}", *controller, trace=trace and trace / "ctl.npz"),
+                           env=env, stdout=ctl_out, stderr=subprocess.STDOUT if trace else subprocess.DEVNULL)
     cpu = float("nan")
     try:
         c0, idle = wait_idle(ctl.pid)
         t0 = time.monotonic()
         sim = subprocess.run(_node("railslip_sim.ros.simulator_node", scenario, f"mode:={mode}", f"inputs:={inputs}",
-                                   *simulator), env=env, capture_output=True, text=True, timeout=timeout_s)
+                                   *simulator, trace=trace and trace / "sim.npz"),
+                             env=env, capture_output=True, text=True, timeout=timeout_s)
         if ctl.poll() is None:
             cpu = cpu_s(ctl.pid) - c0 - idle * (time.monotonic() - t0)
         return sim.stdout + sim.stderr, cpu
@@ -315,6 +325,60 @@ def closed_loop(domain: int, scenario: Path, inputs: str, mode: str = "lockstep"
         return f"TIMEOUT after {timeout_s:g} s\n{exc.stdout or ''}", cpu
     finally:
         _end(ctl)
+        if trace:
+            ctl_out.close()
+
+
+def floor_loop(domain: int, samples: int, plant_sched: str, echo_sched: str, dma: int, timeout_s: float = 120.0,
+               trace: Path | None = None) -> str:
+    """The bare ping-pong of the real-time arrangement (tests/bench/realtime_floor.py): the
+    plant's log, whose ``realtime:`` line has the simulator's format and scoring rule.
+    ``*_sched``: "PRIORITY:CPU" ("" = default scheduling); ``dma``: the wake-up latency request
+    (-1 = off); ``trace``: per-sample times in ``trace``/floor_plant.npz, floor_echo.npz."""
+    script = str(REPO / "tests/bench/realtime_floor.py")
+    env = _env(domain)
+
+    def opts(sched: str, role: str) -> list[str]:
+        return (["--sched", sched] if sched else []) + ["--dma", str(dma)] + (
+            ["--trace", str(trace / f"floor_{role}.npz")] if trace else [])
+
+    echo = subprocess.Popen([sys.executable, script, "echo", *opts(echo_sched, "echo")], env=env,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        wait_idle(echo.pid)
+        out = subprocess.run([sys.executable, script, "plant", "--samples", str(samples), *opts(plant_sched, "plant")],
+                             env=env, capture_output=True, text=True, timeout=timeout_s)
+        return out.stdout + out.stderr
+    except subprocess.TimeoutExpired as exc:
+        return f"TIMEOUT after {timeout_s:g} s\n{exc.stdout or ''}"
+    finally:
+        _end(echo)
+
+
+def floor_account(trace: Path, period_ns: int = 1_000_000) -> str:
+    """The floor's misses: per missed sample the hop to the echo, the echo's answer and the hop back."""
+    import numpy as np
+
+    plant, echo = np.load(trace / "floor_plant.npz"), np.load(trace / "floor_echo.npz")
+    pub, recv, late = plant["pub_ns"], plant["recv_ns"], plant["late_ns"]
+    take, answer = echo["take_ns"], echo["answer_ns"]
+    take = np.pad(take, (0, max(0, pub.size - take.size)))[:pub.size]
+    answer = np.pad(answer, (0, max(0, pub.size - answer.size)))[:pub.size]
+    miss = np.flatnonzero(recv == 0)
+    never = int(np.sum(take[miss] == 0))
+    lines = [f"floor: {miss.size} of {pub.size} missed: {never} never taken by the echo, "
+             f"{int(np.sum(late[miss] > 0))} answered late, {int(np.sum((late[miss] == 0) & (take[miss] > 0)))} "
+             "taken but the answer never came"]
+    ok = recv > 0
+    for name, a, b in (("hop to the echo", pub, take), ("echo", take, answer), ("hop back", answer, recv)):
+        d = (b[ok] - a[ok]) / 1e3
+        dm = (np.where(late[miss] > 0, late[miss], 0) if name == "hop back" else b[miss]) - a[miss]
+        dm = dm[(b[miss] > 0) if name != "hop back" else (late[miss] > 0) & (answer[miss] > 0)] / 1e3
+        lines.append(f"  {name}: answered samples p50 {np.percentile(d, 50):.0f} us p99.9 {np.percentile(d, 99.9):.0f} us"
+                     + (f"; missed samples median {np.median(dm):.0f} us max {dm.max():.0f} us" if dm.size else ""))
+    if miss.size:
+        lines.append("  missed at t [s]: " + " ".join(f"{(pub[k] - pub[0]) / 1e9:.3f}" for k in miss[:30]))
+    return "\n".join(lines)
 
 
 def simulator_cpu_us(log: str) -> float:
@@ -423,6 +487,10 @@ def main() -> int:
     parser.add_argument("--domains", default="51-60", help="ROS domains to use, FIRST-LAST")
     parser.add_argument("--realtime-rows", default="", help="only the real-time rows whose name holds one of these "
                         "comma-separated words (e.g. 'pinned,hog')")
+    parser.add_argument("--realtime-repeat", type=int, default=1, help="run the real-time rows this many times, "
+                        "interleaved (every other pass in reverse order)")
+    parser.add_argument("--realtime-trace", default="", help="a folder: trace the real-time runs "
+                        "(tests/bench/realtime_trace.py, realtime_floor.py --trace) and print where the misses are")
     args = parser.parse_args()
     first, last = (int(x) for x in args.domains.split("-"))
     domains = iter([first + (i % (last - first + 1)) for i in range(10_000)])
@@ -506,13 +574,33 @@ def main() -> int:
                      "drive_state", False, (LEAN_CTL + FIFO_CTL + DMA, LEAN_SIM + FIFO_SIM + DMA)),
                     (f"switching s_d ({span} s), lean, SCHED_FIFO 50 + pinned + cpu_dma_latency 0, CPU hog", long_run,
                      "drive_state", True, (LEAN_CTL + FIFO_CTL + DMA, LEAN_SIM + FIFO_SIM + DMA))]
+            # the floor (tests/bench/realtime_floor.py): a bare ping-pong of the same messages in the same
+            # arrangement, scored by the same rule; (plant "PRIORITY:CPU", echo "PRIORITY:CPU", dma)
+            fifo_pin_dma, fifo_pin, default = ("50:0", "50:1", 0), ("50:0", "50:1", -1), ("", "", -1)
+            runs += [(f"floor: bare ping-pong ({span} s), SCHED_FIFO 50 + pinned + cpu_dma_latency 0", None, "floor",
+                      False, fifo_pin_dma),
+                     (f"floor: bare ping-pong ({span} s), SCHED_FIFO 50 + pinned + cpu_dma_latency 0, CPU hog", None,
+                      "floor", True, fifo_pin_dma),
+                     (f"floor: bare ping-pong ({span} s), SCHED_FIFO 50 + pinned", None, "floor", False, fifo_pin),
+                     (f"floor: bare ping-pong ({span} s), default scheduling", None, "floor", False, default)]
             if args.realtime_rows:
                 runs = [run for run in runs if any(key in run[0] for key in args.realtime_rows.split(","))]
-            for name, scenario, inputs, hog, (ctl_args, sim_args) in runs:
+            # --realtime-repeat N: the rows N times, interleaved, every other pass in reverse order
+            runs = [run for i in range(args.realtime_repeat) for run in (runs if i % 2 == 0 else runs[::-1])]
+            figures: dict[str, list[dict]] = {}
+            for i, (name, scenario, inputs, hog, (ctl_args, sim_args, *dma)) in enumerate(runs):
+                trace = None
+                if args.realtime_trace:
+                    trace = Path(args.realtime_trace) / f"run{i + 1:02d}"
+                    trace.mkdir(parents=True, exist_ok=True)
                 hog_proc = subprocess.Popen([sys.executable, "-c", "while True: pass"]) if hog else None
                 try:
-                    log, _ = closed_loop(next(domains), scenario, inputs, mode="realtime", controller=ctl_args,
-                                         simulator=sim_args)
+                    if scenario is None:
+                        log = floor_loop(next(domains), 10_000 if args.quick else 30_000, ctl_args, sim_args, dma[0],
+                                         trace=trace)
+                    else:
+                        log, _ = closed_loop(next(domains), scenario, inputs, mode="realtime", controller=ctl_args,
+                                             simulator=sim_args, trace=trace)
                 finally:
                     if hog_proc is not None:
                         hog_proc.kill()
@@ -521,12 +609,25 @@ def main() -> int:
                 if fig is None:
                     print(f"realtime {name}: no result\n{log[-1500:]}", flush=True)
                     continue
+                figures.setdefault(name, []).append(fig)
+                if trace is not None:
+                    try:
+                        from realtime_trace import account
+                        print(floor_account(trace) if scenario is None else account(str(trace / "sim.npz"),
+                                                                                    str(trace / "ctl.npz")), flush=True)
+                    except (OSError, KeyError, ValueError) as exc:
+                        print(f"  (no account of the misses: {exc})", flush=True)
                 print(f"realtime 1 kHz, {name}: answered {fig['answered_pct']:.2f} %, sample->command p50 "
                       f"{fig['latency_p50_ms']:.2f} ms p90 {fig['latency_p90_ms']:.2f} ms p99 {fig['latency_p99_ms']:.2f} ms "
                       f"p99.9 {fig['latency_p999_ms']:.2f} ms, slip RMS error "
                       f"{fig['slip_rms']:.4f}; simulator tick lateness p50 {fig['lateness_p50_ms']:.2f} ms p99 "
                       f"{fig['lateness_p99_ms']:.2f} ms max {fig['lateness_max_ms']:.1f} ms, "
-                      f"{fig['overrun_periods']:.0f} periods overrun", flush=True)
+                      f"{fig['overrun_periods']:.0f} periods overrun (load {os.getloadavg()[0]:.2f})", flush=True)
+            if args.realtime_repeat > 1:
+                for name, figs in figures.items():
+                    print(f"realtime {name}: answered " + ", ".join(f"{f['answered_pct']:.2f}" for f in figs)
+                          + f" % in {len(figs)} runs (median {statistics.median(f['answered_pct'] for f in figs):.2f} %)",
+                          flush=True)
         if "stalls" in only:
             runs = 3 if args.quick else 10
             print(f"lockstep under random SIGSTOP/SIGCONT stalls (50-500 ms), {runs} runs:", flush=True)
