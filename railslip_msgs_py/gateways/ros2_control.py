@@ -8,6 +8,11 @@ every joint's position [rad], velocity [rad/s] and effort [N m]); an effort
 ``~/commands`` as std_msgs/Float64MultiArray with one effort per configured joint, in the order of
 its ``joints`` parameter. The adapter (:mod:`railslip_msgs_py.ros.ros2_control_adapter`) joins the
 two with these functions and its parameter table below.
+
+One controller serving every joint (``joints: [...]``, ``torque_input: joint_effort``) takes each
+joint's motor torque T_N,i from ``wheel_speed``'s effort: with ``wheel_speed_effort: joint_effort``
+the adapter puts the joint's effort state interface there (T_N at the wheel [N m]) and, with one
+namespace for every joint, forwards that controller's one ``torque_command`` of all joints.
 """
 
 from __future__ import annotations
@@ -39,7 +44,11 @@ ADAPTER_PARAMETERS: tuple[ParamSpec, ...] = (
     _p("command_topic", "/effort_controller/commands", "-", "the forward command controller's ~/commands"),
     _p("joint_states_topic", "/joint_states", "-", "joint_state_broadcaster's topic"),
     _p("publish_motor_current", True, "-", "publish motor_current from the joint effort through the motor map "
-       "(the controller's motor.* parameters): the current that gives that torque"),
+       "(the controller's motor.* parameters): the current that gives that torque (for an axle alone in its "
+       "namespace: motor_current carries one drive's current)"),
+    _p("wheel_speed_effort", "none", "-", "wheel_speed's effort[i] = T_N,i [N m], for one controller serving "
+       "several joints (torque_input: joint_effort): none = not filled, joint_effort = the joint's effort state "
+       "interface", choices=("none", "joint_effort")),
 ) + tuple(CONTROLLER_SPECS[name] for name in CONTROLLER_SPECS if name.startswith("motor."))
 
 SPECS = {s.name: s for s in ADAPTER_PARAMETERS}
@@ -67,19 +76,35 @@ def validate(values: dict[str, Any]) -> list[str]:
     joints, namespaces = list(merged["joints"]), list(merged["axles.namespaces"])
     if len(set(joints)) != len(joints):
         reasons.append(f"joints has duplicates: {joints}")
-    if namespaces != [""] and len(namespaces) != len(joints):
-        reasons.append("axles.namespaces needs one entry per joint")
-    if len(joints) > 1 and (namespaces == [""] or len(set(namespaces)) != len(namespaces)):
-        reasons.append("several joints need distinct axles.namespaces (one controller per axle)")
+    if len(namespaces) != 1 and len(namespaces) != len(joints):
+        reasons.append("axles.namespaces needs one entry per joint, or one for every joint")
+    shared = len(joints) > 1 and len(set(namespaces)) != len(joints)
+    if shared and merged["wheel_speed_effort"] == "none":
+        reasons.append("joints sharing a namespace share one controller (joints: [...], torque_input: joint_effort), "
+                       "which needs T_N,i in wheel_speed's effort: set wheel_speed_effort to joint_effort, or give "
+                       "each joint its own axles.namespaces entry (one controller per axle)")
     return reasons
 
 
-def wheel_speeds(names, velocities, efforts, joints) -> tuple[dict[str, float], dict[str, float]]:
+def namespaces_of(values: dict[str, Any]) -> list[str]:
+    """Each joint's namespace: ``axles.namespaces`` with one entry per joint, or its one entry for all."""
+    joints, namespaces = list(values["joints"]), list(values["axles.namespaces"])
+    return namespaces * len(joints) if len(namespaces) == 1 else namespaces
+
+
+def wheel_speeds(names, velocities, efforts, joints, need_effort: bool = False
+                 ) -> tuple[dict[str, float], dict[str, float], dict[str, str]]:
     """The driven joints' (velocity [rad/s], effort [N m]) from a JointState's arrays, in the order
-    of ``joints``; JointStateError if a joint is missing or a value is not finite. An empty
-    effort array gives no efforts (the hardware does not report them)."""
+    of ``joints``, and the joints left out with the reason. A joint whose velocity (or, with
+    ``need_effort``, effort) is not finite is left out, the others are kept: one axle's bad sensor
+    holds that axle alone. JointStateError (nothing usable) if a joint is missing or the arrays do not
+    fit the names, or ``need_effort`` and the message has no effort. Without ``need_effort`` an
+    empty effort array gives no efforts (the hardware does not report them)."""
     index = {name: i for i, name in enumerate(names)}
-    speed, effort = {}, {}
+    if need_effort and len(efforts) != len(names):
+        raise JointStateError(f"joint_states has {len(efforts)} efforts for {len(names)} names: wheel_speed_effort "
+                              "joint_effort needs each joint's effort state interface")
+    speed, effort, left_out = {}, {}, {}
     for joint in joints:
         i = index.get(joint)
         if i is None:
@@ -87,15 +112,16 @@ def wheel_speeds(names, velocities, efforts, joints) -> tuple[dict[str, float], 
         if i >= len(velocities):
             raise JointStateError(f"joint_states: velocity has {len(velocities)} entries, {joint!r} is #{i}")
         v = float(velocities[i])
+        e = float(efforts[i]) if len(efforts) == len(names) else None
         if not math.isfinite(v):
-            raise JointStateError(f"joint_states: velocity of {joint!r} is {v!r}")
-        speed[joint] = v
-        if len(efforts) == len(names):
-            e = float(efforts[i])
-            if not math.isfinite(e):
-                raise JointStateError(f"joint_states: effort of {joint!r} is {e!r}")
-            effort[joint] = e
-    return speed, effort
+            left_out[joint] = f"velocity of {joint!r} is {v!r}"
+        elif e is not None and not math.isfinite(e):
+            left_out[joint] = f"effort of {joint!r} is {e!r}"
+        else:
+            speed[joint] = v
+            if e is not None:
+                effort[joint] = e
+    return speed, effort, left_out
 
 
 class EffortVector:
@@ -111,6 +137,19 @@ class EffortVector:
             raise ValueError(f"refusing a non-finite torque {torque_nm!r} for {joint!r}")
         self.efforts[self.joints.index(joint)] = float(torque_nm)
         return list(self.efforts)
+
+    def update_many(self, torques_nm: dict[str, float]) -> tuple[list[float], list[str]]:
+        """Several joints at once (one torque_command of several joints): the finite torques of
+        this vector's joints are taken; returns the vector and the joints refused (non-finite)."""
+        refused = []
+        for joint, torque in torques_nm.items():
+            if joint not in self.joints:
+                continue  # another controller's joint
+            if math.isfinite(torque):
+                self.efforts[self.joints.index(joint)] = float(torque)
+            else:
+                refused.append(joint)
+        return list(self.efforts), refused
 
     def zero(self) -> list[float]:
         self.efforts = [0.0] * len(self.joints)

@@ -62,7 +62,7 @@ def test_joint_states_become_wheel_speed_and_torque_commands_an_effort_vector(tm
         assert C.stamp_ns(ws) == 1_234_000_000 and list(ws.name) == ["axle_1", "axle_2"]
         assert list(ws.velocity) == [17.6, 17.5]
         assert C.motor_current_from_msg(got["current_1"][0]).value == EP07_MOTOR.current_a(3e4)[0]
-        # a joint missing, a non-finite velocity: nothing published
+        # a joint missing: nothing published; a non-finite velocity: that joint left out, the other published
         bad = C.set_stamp(JointState(), 1_235_000_000)
         bad.name, bad.velocity = ["axle_1"], [17.6]
         joint_states.publish(bad)
@@ -80,12 +80,97 @@ def test_joint_states_become_wheel_speed_and_torque_commands_an_effort_vector(tm
         torque["axle_1"].publish(wrong)
         time.sleep(0.3)
         rclpy.spin_once(node, timeout_sec=0.05)
-        assert len(got["wheel"]) == 1 and len(got["commands"]) == 2
+        assert len(got["wheel"]) == 2 and len(got["commands"]) == 2
+        assert list(got["wheel"][1].name) == ["axle_2"] and list(got["wheel"][1].velocity) == [17.0]
+        assert C.stamp_ns(got["wheel"][1]) == 1_236_000_000
         proc.send_signal(signal.SIGINT)  # leaves with 0 N m on every joint
         spin_until(lambda: len(got["commands"]) >= 3, "the last effort vector")
         assert list(got["commands"][-1].data) == [0.0, 0.0]
         assert proc.wait(10) == 0
         assert "joint_states has no joint 'axle_2'" in (tmp_path / "adapter.log").read_text()
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+        node.destroy_node()
+        rclpy.try_shutdown()
+        log.close()
+
+
+def test_one_controller_for_every_joint_gets_the_joint_efforts_and_its_one_command_becomes_one_vector(tmp_path):
+    """wheel_speed_effort joint_effort with one namespace for four joints (the N-joint controller,
+    torque_input joint_effort): wheel_speed's effort[i] is joint i's effort state interface; a joint
+    with a non-finite effort is left out of that sample (never sent with an earlier one), the others
+    go on; joint states without efforts give nothing; no motor_current (one drive's current). The
+    controller's one torque_command of all joints -> one effort vector; one of some joints (a
+    watchdog ramp) updates those; a non-finite entry is refused alone; leaving sends zeros."""
+    joints = [f"axle_{k}" for k in range(1, 5)]
+    domain = next_domain_id()
+    env = dict(os.environ, PYTHONPATH=str(REPO), PYTHONUNBUFFERED="1", ROS_DOMAIN_ID=str(domain),
+               ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+    log = open(tmp_path / "adapter.log", "w")
+    proc = subprocess.Popen([sys.executable, "-m", "railslip_msgs_py.ros.ros2_control_adapter", "--ros-args",
+                             "-p", f"joints:=[{', '.join(joints)}]", "-p", "axles.namespaces:=['']",
+                             "-p", "wheel_speed_effort:=joint_effort"],
+                            env=env, stdout=log, stderr=subprocess.STDOUT)
+    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    rclpy.init(domain_id=domain)
+    node = rclpy.create_node("stand_in_ros2_control")
+    got = {"wheel": [], "current": [], "commands": []}
+    try:
+        joint_states = node.create_publisher(JointState, "/joint_states", 10)
+        torque = node.create_publisher(JointState, C.TORQUE_COMMAND, 10)
+        node.create_subscription(JointState, C.WHEEL_SPEED, got["wheel"].append, LISTEN)
+        node.create_subscription(Vector3Stamped, C.MOTOR_CURRENT, got["current"].append, LISTEN)
+        node.create_subscription(Float64MultiArray, "/effort_controller/commands", got["commands"].append, LISTEN)
+
+        def spin_until(cond, what, timeout_s=20.0):
+            end = time.monotonic() + timeout_s
+            while not cond():
+                assert proc.poll() is None, (tmp_path / "adapter.log").read_text()
+                assert time.monotonic() < end, f"timed out: {what}\n" + (tmp_path / "adapter.log").read_text()
+                rclpy.spin_once(node, timeout_sec=0.01)
+
+        spin_until(lambda: joint_states.get_subscription_count() and torque.get_subscription_count()
+                   and node.count_publishers("/effort_controller/commands")
+                   and node.count_publishers(C.WHEEL_SPEED), "adapter up")
+        assert node.count_publishers(C.MOTOR_CURRENT) == 0
+        js = C.set_stamp(JointState(), 2_000_000_000)
+        js.name = ["bogie_pivot"] + joints[::-1]
+        js.velocity, js.effort = [0.0, 17.4, 17.3, 17.2, 17.1], [5.0, 4e4, 3e4, 2e4, 1e4]
+        joint_states.publish(js)
+        nan = C.set_stamp(JointState(), 2_001_000_000)
+        nan.name, nan.velocity, nan.effort = joints, [17.1, 17.2, 17.3, 17.4], [1.1e4, math.nan, 3.1e4, 4.1e4]
+        joint_states.publish(nan)
+        none = C.set_stamp(JointState(), 2_002_000_000)  # no effort state interface: nothing usable
+        none.name, none.velocity = joints, [17.1, 17.2, 17.3, 17.4]
+        joint_states.publish(none)
+        spin_until(lambda: len(got["wheel"]) >= 2, "wheel_speed")
+        first, second = got["wheel"][:2]
+        assert C.stamp_ns(first) == 2_000_000_000 and list(first.name) == joints
+        assert list(first.velocity) == [17.1, 17.2, 17.3, 17.4] and list(first.effort) == [1e4, 2e4, 3e4, 4e4]
+        assert [C.wheel_speed_effort_from_msg(first, j).extra for j in joints] == [1e4, 2e4, 3e4, 4e4]
+        assert list(second.name) == ["axle_1", "axle_3", "axle_4"] and list(second.effort) == [1.1e4, 3.1e4, 4.1e4]
+        pub = torque.publish
+        pub(C.torque_commands_msg(2_000_000_000, joints, [100.0, 200.0, 300.0, 400.0]))
+        spin_until(lambda: len(got["commands"]) >= 1, "first effort vector")
+        pub(C.torque_commands_msg(2_001_000_000, ["axle_4", "axle_2"], [40.0, 20.0]))
+        spin_until(lambda: len(got["commands"]) >= 2, "second effort vector")
+        bad = C.torque_commands_msg(2_002_000_000, ["axle_1", "axle_3"], [1.0, 3.0])
+        bad.effort = [1.0, math.inf]
+        pub(bad)
+        spin_until(lambda: len(got["commands"]) >= 3, "third effort vector")
+        assert [list(m.data) for m in got["commands"]] == [[100.0, 200.0, 300.0, 400.0], [100.0, 20.0, 300.0, 40.0],
+                                                            [1.0, 20.0, 300.0, 40.0]]
+        time.sleep(0.3)
+        rclpy.spin_once(node, timeout_sec=0.05)
+        assert len(got["wheel"]) == 2 and got["current"] == []
+        proc.send_signal(signal.SIGINT)
+        spin_until(lambda: len(got["commands"]) >= 4, "the last effort vector")
+        assert list(got["commands"][-1].data) == [0.0] * 4
+        assert proc.wait(10) == 0
+        text = (tmp_path / "adapter.log").read_text()
+        assert "effort of 'axle_2' is nan: axle_2 left out of wheel_speed" in text
+        assert "needs each joint's effort state interface" in text
     finally:
         if proc.poll() is None:
             proc.kill()
