@@ -121,6 +121,7 @@ class SimulatorNode(Node):
         self.started = False
         self.done = Future()
         self.commands_received = 0
+        self.resent, self._resent_wall, self._in_flight = 0, 0.0, []  # lockstep re-sends of the sample in flight
         self.started_wall = time.monotonic()
         self.started_cpu = time.process_time()
         self.last_command_wall = time.monotonic()
@@ -181,10 +182,12 @@ class SimulatorNode(Node):
         truth when nobody subscribes it) comes after the trigger: in lockstep the controller
         computes meanwhile, it is off the step's critical path."""
         t_ns = self.k * self.period_ns
+        sent = self._in_flight = []  # what a lockstep re-send publishes again (on_lockstep_tick)
         if self.k % self._clock_every == 0:
             clock = self._clock_msg
             clock.clock.sec, clock.clock.nanosec = divmod(t_ns, 1_000_000_000)
             self.clock_pub.publish(clock)
+            sent.append((self.clock_pub, clock))
         meas = self.plant.measure_axles()
         t_s = self.k * self.cfg.scenario.control_period_s
         s_d, s_d_rate = self.cfg.scenario.slip_profile(t_s)
@@ -213,17 +216,25 @@ class SimulatorNode(Node):
                                    (self.current_pub, C.motor_current_msg(t_ns, i_q, i_d), sampled[2] and single)):
                 if keep:
                     pub.publish(msg)
-            self.slip_pub.publish(C.desired_slip_msg(t_ns, s_d, s_d_rate))
+                    sent.append((pub, msg))
+            msg = C.desired_slip_msg(t_ns, s_d, s_d_rate)
+            self.slip_pub.publish(msg)
+            sent.append((self.slip_pub, msg))
             if self.demand_pub is not None:
                 f_d = float(np.interp(t_ns * 1e-9, *self._demand))
                 d = f_d * self.cfg.wheel_radius_m / len(self.joints)
-                self.demand_pub.publish(C.traction_demand_msg(t_ns, self.joints, [d] * len(self.joints)))
+                msg = C.traction_demand_msg(t_ns, self.joints, [d] * len(self.joints))
+                self.demand_pub.publish(msg)
+                sent.append((self.demand_pub, msg))
             if single:
-                self.wheel_pub.publish(C.wheel_speed_msg(t_ns, {self.axle: meas.wheel_speed_rad_s[0]}))
+                msg = C.wheel_speed_msg(t_ns, {self.axle: meas.wheel_speed_rad_s[0]})
             else:
-                self.wheel_pub.publish(C.wheel_speeds_msg(t_ns, self.joints, meas.wheel_speed_rad_s, meas.torque_nm))
+                msg = C.wheel_speeds_msg(t_ns, self.joints, meas.wheel_speed_rad_s, meas.torque_nm)
+            self.wheel_pub.publish(msg)
+            sent.append((self.wheel_pub, msg))
         if self.drive_pub is not None:
             self.drive_pub.publish(drive)
+            sent.append((self.drive_pub, drive))
         if self._realtime and t_s >= 0.5:  # the metrics' transient; the account is real time's (finish)
             slip = (truth or self.plant.truth_axles()).slip
             self._slip_sq += sum((s - s_d) ** 2 for s in slip) / len(slip)
@@ -249,7 +260,8 @@ class SimulatorNode(Node):
         cpu = time.process_time() - self.started_cpu
         self.get_logger().info(f"scenario done: {self.k} steps, {self.commands_received} commands received, "
                                f"{wall:.2f} s wall, {self.k / wall:.0f} steps/s, simulator CPU {cpu:.2f} s "
-                               f"({cpu / max(1, self.k) * 1e6:.0f} us/step)")
+                               f"({cpu / max(1, self.k) * 1e6:.0f} us/step)"
+                               + (f", {self.resent} samples re-sent (lockstep_timeout_s)" if self.resent else ""))
         rms = (self._slip_sq / self._slip_n) ** 0.5 if self._slip_n else float("nan")
         if self.values["mode"] == "realtime":
             self.get_logger().info(f"{self.stats.summary()}, slip RMS error {rms:.5f}")
@@ -336,10 +348,19 @@ class SimulatorNode(Node):
                 self.last_command_wall = time.monotonic()
                 self.publish_sample()
             return
-        silent = time.monotonic() - self.last_command_wall
-        if self.awaiting and silent > self.values["lockstep_timeout_s"]:
-            self.get_logger().warning(f"lockstep: no torque command for sample {self.k} for {silent:.1f} s",
-                                      throttle_duration_sec=5.0)
+        now = time.monotonic()
+        silent, timeout = now - self.last_command_wall, self.values["lockstep_timeout_s"]
+        if self.awaiting and silent > timeout and now - max(self._resent_wall, self.last_command_wall) > timeout:
+            # The sample in flight again, unchanged (same stamp, same values): a controller that
+            # matched only after it went out (volatile: never delivered; the start waited for
+            # wait_for_subscribers, which a recorder alone can meet) gets it now; one that has it
+            # counts it as repeated and goes on. Without it lockstep waited for ever.
+            self._resent_wall = now
+            self.resent += 1
+            for pub, msg in self._in_flight:
+                pub.publish(msg)
+            self.get_logger().warning(f"lockstep: no torque command for sample {self.k} for {silent:.1f} s: "
+                                      "sample re-sent", throttle_duration_sec=5.0)
 
     _applied_ns = -1
 

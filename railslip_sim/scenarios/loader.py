@@ -91,7 +91,8 @@ NODE_PARAMETERS: tuple[ParamSpec, ...] = (
           "(tests of the node chain on a loaded machine)", read_only=True),
     param("clock_publish_every", 1, "-", "publish /clock at every this many samples (the stamps carry the time; "
           "a use_sim_time node's clock then moves in steps of this many periods)", lo=1, read_only=True),
-    param("lockstep_timeout_s", 2.0, "s", "lockstep: warn when no command came for this long (wall clock)",
+    param("lockstep_timeout_s", 2.0, "s", "lockstep: no command for the sample in flight for this long (wall clock): warn and "
+          "send that sample again, unchanged (a controller that matched after it went out gets it)",
           lo=0.0, lo_open=True),
     param("exit_when_done", True, "-", "stop the node at the end of the scenario", read_only=True),
     param("wait_for_subscribers", 1, "-", "start once each sensor topic has this many subscribers "

@@ -13,9 +13,11 @@ import numpy as np
 import pytest
 import yaml
 from cases import CONFIG, run_case
+from geometry_msgs.msg import TwistStamped, Vector3Stamped
 from lifecycle_msgs.msg import Transition
 from lifecycle_msgs.srv import ChangeState, GetState
 from ros_harness import RosHarness, next_domain_id
+from sensor_msgs.msg import JointState
 
 from railslip_msgs_py.contract import messages as C
 from railslip_sim.ros.dds_experiment import run_ros
@@ -325,3 +327,27 @@ def test_the_node_runs_the_baselines_too(ros, law):
     assert len(ros.commands) >= 20
     assert all(math.isfinite(c[2]) for c in ros.commands) and any(c[2] != 0.0 for c in ros.commands)
     assert ros.states[-1]["status_code"] in (CODES["tracking"], CODES["saturated"])
+
+
+def test_lockstep_resends_the_sample_in_flight_to_a_controller_that_matched_after_it(ros, tmp_path):
+    """The simulator starts once each sensor topic has wait_for_subscribers (1) subscribers; a
+    recorder alone meets that (here: this test's node), so sample 0 can go out before the controller
+    matched, and volatile QoS never delivers it. Before, lockstep then waited for ever ("no torque
+    command for sample 0"); now, after lockstep_timeout_s without an answer, the sample in flight
+    goes out again unchanged and the run completes. Judged by stamps and counts."""
+    seen = []
+    for topic, msg_type in ((C.WHEEL_SPEED, JointState), (C.VEHICLE_VELOCITY, TwistStamped),
+                            (C.MOTOR_CURRENT, Vector3Stamped), (C.DESIRED_SLIP, Vector3Stamped)):
+        ros.node.create_subscription(msg_type, topic, (lambda m, t=topic: seen.append((t, C.stamp_ns(m)))), 100)
+    sim = ros.start("railslip_sim.ros.simulator_node", short_scenario(tmp_path, 0.05), "lockstep_timeout_s:=0.3")
+    ros.spin_until(lambda: (C.WHEEL_SPEED, 0) in seen, 30.0, "sample 0 (to this node only)")
+    ctl = ros.start("railslip_control.ros.controller_node", CONFIG / "ep07_theorem3.yaml", "start_enabled:=true",
+                    "use_sim_time:=true")
+    ros.spin_until(lambda: sim.poll() is not None, 60.0, "the simulator's end")
+    ros.spin_for(0.3)
+    log = ros.log(sim)
+    assert sim.returncode == 0 and "scenario done: 50 steps" in log and "re-sent" in log, log[-2000:]
+    assert seen.count((C.WHEEL_SPEED, 0)) >= 2  # sample 0 again, the same stamp
+    assert {s for t, s in seen if t == C.WHEEL_SPEED} == {k * PERIOD_NS for k in range(50)}
+    assert {c[1] + ros.stamp_base_ns for c in ros.commands} >= {k * PERIOD_NS for k in range(50)}
+    assert ctl.poll() is None
