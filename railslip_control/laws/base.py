@@ -488,7 +488,7 @@ class AdaptiveSlipController(SlipLaw):
         g = self.settings
         if g.velocity_filter_hz > 0.0:  # step 0
             v_m_s = self._filtered_velocity(v_m_s, dt_s)
-        s = slip(omega_rad_s, v_m_s, self.model.wheel_radius_m)  # (4)
+        s = slip(omega_rad_s, v_m_s, self.tracking.wheel_radius_m)  # (4), R of the model
         k = g.k if g.k_reference_speed_m_s <= 0.0 else self._scheduled_k(g, v_m_s)
         e, xi, t_nd, alpha = self.tracking.outer(  # step 2: (6), (13), (16), (22) or (45)-(49)
             self.theta, k, s, omega_rad_s, v_m_s, accel_m_s2, s_d, s_d_rate_1_s)
@@ -499,7 +499,12 @@ class AdaptiveSlipController(SlipLaw):
             self._in_band = True
         t_z, e_t, xi_a = self.loop.command(t_nd, torque_nm, alpha, self.a)
         self._sample = (v_m_s, e, xi, e_t, xi_a)
-        self.s, self.s_d, self.error, self.t_nd, self.torque_error, self.xi_f = s, s_d, e, t_nd, e_t, xi
+        self.s = s
+        self.s_d = s_d
+        self.error = e
+        self.t_nd = t_nd
+        self.torque_error = e_t
+        self.xi_f = xi
         return t_z
 
     def _adapt(self, raw_nm: float, t_z_nm: float, saturated: bool, dt_s: float) -> None:

@@ -15,8 +15,8 @@ from dataclasses import dataclass
 from railslip_control.checks import check_positive
 
 
-@dataclass(frozen=True)
-class Gains:
+@dataclass(frozen=True, slots=True)  # slots: a field read costs ~half a plain dataclass's (class-level
+class Gains:  # defaults shadow the instance's fields there); the laws read a dozen fields every step
     """Design parameters of Theorems 1-6.
 
     Attributes

@@ -19,16 +19,15 @@ mu_0 of eq. (8)) use this class; any object with ``mu(s) -> float`` and
 
 from __future__ import annotations
 
-import functools
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from railslip_control.checks import check_positive
 
 
-@dataclass(frozen=True)
-class AdhesionCurve59:
+@dataclass(frozen=True, slots=True)  # slots: mu() runs in every control step (xi_f) and plant evaluation, and a
+class AdhesionCurve59:  # slotted field reads faster than a plain frozen dataclass's (or one with a __dict__)
     """Eq. (59), anti-symmetric.
 
     Attributes
@@ -44,14 +43,12 @@ class AdhesionCurve59:
     mu_max: float = 0.4
     s_max: float = 0.12
     kappa: float = 2.0
+    _kappa2_terms: tuple[float, float] = field(init=False, repr=False, compare=False)
+    """(2 mu_max s_max, s_max^2): the constants of (59) with kappa = 2, computed once."""
 
     def __post_init__(self) -> None:
         check_positive(self, ("mu_max", "s_max", "kappa"))
-
-    @functools.cached_property  # mu() runs in every control step (xi_f) and plant evaluation; the dataclass is frozen
-    def _kappa2_terms(self) -> tuple[float, float]:
-        """(2 mu_max s_max, s_max^2): the constants of (59) with kappa = 2, computed once."""
-        return 2.0 * self.mu_max * self.s_max, self.s_max * self.s_max
+        object.__setattr__(self, "_kappa2_terms", (2.0 * self.mu_max * self.s_max, self.s_max * self.s_max))
 
     def mu(self, s: float) -> float:
         """mu_a(s) for one slip value; odd in s (eq. (59) and Sec. 2.1)."""

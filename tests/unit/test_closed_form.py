@@ -6,7 +6,10 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
+from railslip_control.laws.outer_loops import SlipTracking, SlipVelocityTracking
 from railslip_control.models.adhesion import AdhesionCurve59
 from railslip_control.models.nominal_models import NominalModel, slip, xi_f_slip, xi_f_slip_velocity
 from railslip_sim.plants.ep07_bogie import EP07Bogie, EP07BogieParams, curtius_kniffler_factor
@@ -75,6 +78,32 @@ def test_regressor_eq48_at_a_hand_point():
     # (48) is (13) times v, except for the (s+1) factor that (13) carries and (48) does not
     xi13 = xi_f_slip(model, 0.1, 17.6, 10.0)
     assert xi[1] == pytest.approx(10.0 * xi13[1])
+
+
+_POSITIVE = st.floats(0.01, 1e5)
+
+
+@settings(max_examples=300, deadline=None)
+@given(r=st.floats(0.1, 2.0), j=_POSITIVE, m=st.floats(10.0, 1e6), n0=st.one_of(st.none(), _POSITIVE),
+       b_t0=st.floats(0.0, 1e3), a_f0=st.floats(0.0, 1e4), b_f0=st.floats(0.0, 100.0), c_f0=st.floats(0.0, 1e4),
+       mu_max=st.floats(0.01, 1.0), s_max=st.floats(0.001, 0.5),
+       s=st.floats(-2.0, 2.0), omega=st.floats(-300.0, 300.0), v=st.floats(-100.0, 100.0).filter(lambda x: abs(x) > 1e-3),
+       theta=st.lists(st.floats(-5.0, 5.0), min_size=3, max_size=3))
+def test_the_outer_loops_regressors_are_eq13_and_eq48_bit_for_bit(r, j, m, n0, b_t0, a_f0, b_f0, c_f0, mu_max, s_max,
+                                                                    s, omega, v, theta):
+    """SlipTracking/SlipVelocityTracking write (13)/(48) out with the model's constants read once
+    (their hot path); they must stay the same arithmetic as xi_f_slip/xi_f_slip_velocity, and
+    T_Nd of (16)/(49) must be built on them."""
+    model = NominalModel(wheel_radius_m=r, wheel_inertia_kg_m2=j, mass_kg=m, normal_force_n=n0,
+                         adhesion=AdhesionCurve59(mu_max, s_max), friction_coeff_nm_s_rad=b_t0,
+                         resistance_linear_n_s_m=a_f0, resistance_quadratic_n_s2_m2=b_f0, resistance_constant_n=c_f0)
+    for tracking, regressor in ((SlipTracking(model), xi_f_slip), (SlipVelocityTracking(model), xi_f_slip_velocity)):
+        e, xi, t_nd, _ = tracking.outer(theta, 400.0, s, omega, v, 0.3, 0.1, 0.0)
+        assert xi == regressor(model, s, omega, v)
+        f_hat = theta[0] * xi[0] + theta[1] * xi[1] + theta[2] * xi[2]
+        gain = j * v / r if tracking.name == "slip" else j / r
+        rate = 0.0 if tracking.name == "slip" else 0.1 * 0.3
+        assert t_nd == pytest.approx(gain * (-f_hat + rate - 400.0 * e), rel=1e-9, abs=1e-9 * abs(gain) * (abs(f_hat) + 400.0 * abs(e) + 1.0))
 
 
 def test_odd_lookup_table():
