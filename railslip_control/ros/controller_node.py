@@ -48,6 +48,7 @@ from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.lifecycle import LifecycleNode, TransitionCallbackReturn
 from rclpy.signals import SignalHandlerOptions
 from rclpy.task import Future
@@ -78,6 +79,7 @@ class ControllerNode(LifecycleNode):
         # few waitables on the 1 kHz path (railslip_msgs_py/ros/hot_path.py): no type-description
         # service, no QoS event handlers on the publishers, one (incompatible QoS) on each input
         super().__init__("railslip_controller", parameter_overrides=NO_TYPE_DESCRIPTION_SERVICE)
+        self._guard_change_state()
         # the table's declarations; a base_params_file's values are the defaults (docs/parameters.md)
         self.values = declare_table(self, P.CONTROLLER_PARAMETERS, config_dir())
         # the joints this node serves (one ControllerCore each); one: the single-axle node as it was
@@ -378,6 +380,26 @@ class ControllerNode(LifecycleNode):
                 self.get_logger().error(line if self.single else f"{joint}: {line}")
             c.log.clear()
 
+    def _guard_change_state(self) -> None:
+        """~/change_state with a transition the current state does not have (configure while
+        active, an unknown id) is refused with success false and a log line. rclpy 7.1.6's
+        LifecycleNode raises RCLError out of the service callback there ("Transition is not
+        registered"), which ended the spin: the node crashed holding its last torque (ros2cli's
+        ``ros2 lifecycle set`` checks first; launch event handlers and other clients do not)."""
+        service = self._service_change_state
+        inner = service.callback
+
+        def change_state(request, response):
+            try:
+                return inner(request, response)
+            except _rclpy.RCLError as exc:
+                response.success = False
+                self.get_logger().error(
+                    f"lifecycle: transition id {request.transition.id} label {request.transition.label!r} refused "
+                    f"in state {self.lifecycle}: {str(exc).split(', at ')[0]}")
+                return response
+        service.callback = change_state
+
     def on_enable(self, request: SetBool.Request, response: SetBool.Response) -> SetBool.Response:
         want = bool(request.data)
         if want and self.lifecycle == "inactive":
@@ -453,7 +475,7 @@ def main(args: list[str] | None = None) -> int:
         stop.set_result(signal.Signals(signum).name)
 
     previous = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
-    node = None
+    node, code = None, 0
     try:
         node = ControllerNode()
         if node.values["autostart"]:
@@ -475,6 +497,13 @@ def main(args: list[str] | None = None) -> int:
         why = stop.result() if stop.done() else "shutdown"
     except (KeyboardInterrupt, ExternalShutdownException):
         why = "interrupted"
+    except Exception as exc:  # a bug must not leave the drive with the last torque: 0 N m, then exit 1
+        if node is None:
+            raise
+        import traceback
+
+        node.get_logger().fatal(f"unexpected error, leaving with 0 N m: {exc!r}\n{traceback.format_exc()}")
+        why, code = f"error {type(exc).__name__}", 1
     except SystemExit as exc:
         print(f"railslip_controller: {exc}", file=sys.stderr)
         if node is not None:
@@ -494,7 +523,7 @@ def main(args: list[str] | None = None) -> int:
         rclpy.try_shutdown()
         for s, handler in previous.items():
             signal.signal(s, handler)
-    return 0
+    return code
 
 
 if __name__ == "__main__":

@@ -189,6 +189,11 @@ def test_lifecycle_deactivate_ramps_to_zero_and_sigterm_leaves_at_zero_on_the_ho
     ros.wait_for_controller()
     k = _feed(ros, _prime(ros), 30)
     assert max(abs(c[2]) for c in ros.commands) > 1000.0, [STATUS[int(st["status_code"])] for st in ros.states]
+    # transitions the active state does not have are refused and the node goes on (before, rclpy's
+    # RCLError ended the spin: the node crashed at full torque, without its last 0 N m)
+    for wrong in (Transition.TRANSITION_CONFIGURE, Transition.TRANSITION_CLEANUP, 99):
+        assert not _transition(ros, wrong)
+    assert ctl.poll() is None and "refused in state active" in ros.log(ctl)
     assert _transition(ros, Transition.TRANSITION_DEACTIVATE)
     first_after = k  # every sample from here on is stepped after the transition
     k = _feed(ros, k, 150)  # |T| < 80 kN m at 1 MN m/s: at 0 within 80 samples
@@ -351,3 +356,47 @@ def test_lockstep_resends_the_sample_in_flight_to_a_controller_that_matched_afte
     assert {s for t, s in seen if t == C.WHEEL_SPEED} == {k * PERIOD_NS for k in range(50)}
     assert {c[1] + ros.stamp_base_ns for c in ros.commands} >= {k * PERIOD_NS for k in range(50)}
     assert ctl.poll() is None
+
+
+CRASH_AFTER_COMMANDS = """
+import sys
+from railslip_control.ros import controller_node as node_module
+
+original, count = node_module.ControllerNode._publish, [0]
+
+def _publish(self, out):  # a bug of ours, injected: the 400th command raises
+    count[0] += 1
+    if count[0] == 400:
+        raise ZeroDivisionError("injected")
+    original(self, out)
+
+node_module.ControllerNode._publish = _publish
+sys.exit(node_module.main(sys.argv))
+"""
+
+
+def test_an_unexpected_error_in_the_node_leaves_with_zero_and_exit_1(ros, tmp_path):
+    """Whatever raises inside the spin (a bug; injected here into the 400th command) ends the node with
+    one last 0 N m command and exit code 1, the error in the log. Before, the exception went
+    straight out of main(): the process died with the drive holding its last torque."""
+    import subprocess
+    import sys
+
+    script = tmp_path / "crashing_controller.py"
+    script.write_text(CRASH_AFTER_COMMANDS)
+    log = open(tmp_path / "crash.log", "w")
+    env = dict(os.environ, PYTHONPATH=str(CONFIG.parent), PYTHONUNBUFFERED="1")
+    ctl = subprocess.Popen([sys.executable, str(script), "--ros-args", "--params-file", str(CONFIG / "ep07_theorem3.yaml"),
+                            *[a for p in ("start_enabled:=true", *GATEWAY) for a in ("-p", p)]],
+                           env=env, stdout=log, stderr=subprocess.STDOUT)
+    ctl.log_path = log.name
+    ros.procs.append(ctl)
+    ros.wait_for_controller()
+    k = _prime(ros)
+    while ctl.poll() is None:
+        k = _feed(ros, k, 20)
+        assert k < 200_000
+    ros.spin_for(0.3)
+    text = ros.log(ctl)
+    assert ctl.returncode == 1 and "ZeroDivisionError" in text and "0 N m published" in text, text[-2000:]
+    assert max(abs(c[2]) for c in ros.commands) > 1000.0 and ros.commands[-1][2] == 0.0
