@@ -283,8 +283,10 @@ class ControllerCore:
         self.stale_reasons = self.monitor.stale(t_ns) + (self._demand_stale(t_ns) if self.demand_topic else [])
         if self.stale_reasons:
             return [self._hold(t_ns, "stale_input", dt_s, torque_nm)]
-        rejected = self.monitor.rejected_inputs() + (
-            [TRACTION_DEMAND] if self.demand_topic and TRACTION_DEMAND in self.monitor.bad else [])
+        # an optional input (desired_slip, traction_demand) whose newest sample was rejected holds the
+        # step as a required one does: the law never falls back to the s_d parameter (possibly of the
+        # other sign: traction while braking) because the gateway's s_d was garbage
+        rejected = self.monitor.rejected_inputs() + [t for t in self.monitor.optional if t in self.monitor.bad]
         if rejected:
             self.stale_reasons = [f"{t}: newest sample rejected" for t in rejected]
             return [self._hold(t_ns, "invalid_input", dt_s, torque_nm)]

@@ -372,3 +372,32 @@ def test_every_sample_delivered_twice_gives_the_same_commands_as_once(law):
     assert twice.monitor.rejected[WHEEL_SPEED]["repeated"] == 300
     twice.offer(VEHICLE_VELOCITY, Sample(300 * MS, 11.0))  # the same stamp, another value
     assert VEHICLE_VELOCITY in twice.monitor.rejected_inputs()
+
+
+@pytest.mark.parametrize("bad", [math.nan, math.inf, -1e308, 5.0])
+def test_a_rejected_optional_desired_slip_ramps_to_zero_instead_of_falling_back_to_the_parameter(bad):
+    """desired_slip is optional (require_desired_slip false): without it the law tracks the s_d
+    parameter. A gateway that sends s_d = -0.1 (braking) and then a value that is rejected
+    (non-finite, beyond plausibility.desired_slip_max) must not make the law fall back to the
+    parameter's +0.1 (traction while braking, up to the torque limit): the step is held
+    (invalid_input) and the command ramps towards 0, as for a required input. Before, the law went
+    on with s_d = +0.1 after stale_after_s."""
+    core = core_for("theorem3", **{"s_d": 0.1})
+
+    def sample(k, s_d, omega=15.2):  # below v/R: braking slip
+        t = k * MS
+        core.offer(DESIRED_SLIP, Sample(t, s_d, 0.0))
+        return feed(core, k, omega=omega, v=10.0, i_q=-600.0)
+
+    for k in range(1, 200):
+        sample(k, -0.1)
+    braking = core.applied_nm
+    assert braking < 0.0
+    outs = []
+    for k in range(200, 300):
+        outs += sample(k, bad)
+    assert {o.status for o in outs} == {"invalid_input"}
+    torques = [o.command_nm for o in outs]
+    assert all(t <= 0.0 for t in torques), "never traction while the braking s_d is rejected"
+    assert all(abs(b) <= abs(a) for a, b in zip(torques, torques[1:])) and abs(torques[-1]) < abs(braking)
+    assert core.monitor.rejected[DESIRED_SLIP]["non_finite" if not math.isfinite(bad) else "implausible"] == 100
