@@ -358,6 +358,9 @@ def validate(values: dict[str, Any]) -> list[str]:
             build_settings(merged)
             estimator_settings(merged)
             current_map(merged)
+            peak_seeking_settings(merged)  # its cross-checks (s_min < s_max), or a live update raised at the next step
+            supervisor_settings(merged)
+            law_settings(merged)
         except ValueError as exc:
             reasons.append(str(exc))
     return reasons

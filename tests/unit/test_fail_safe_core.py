@@ -401,3 +401,30 @@ def test_a_rejected_optional_desired_slip_ramps_to_zero_instead_of_falling_back_
     assert all(t <= 0.0 for t in torques), "never traction while the braking s_d is rejected"
     assert all(abs(b) <= abs(a) for a, b in zip(torques, torques[1:])) and abs(torques[-1]) < abs(braking)
     assert core.monitor.rejected[DESIRED_SLIP]["non_finite" if not math.isfinite(bad) else "implausible"] == 100
+
+
+def _edge_updates():
+    """One live update per writable numeric parameter and edge of its range (lo, hi, 1e300, 1e-300)."""
+    for spec in P.CONTROLLER_PARAMETERS:
+        if spec.read_only or spec.choices or isinstance(spec.default, (bool, str, tuple)):
+            continue
+        for x in {spec.lo, spec.hi, 1e300, 1e-300} - {None}:
+            yield spec.name, (float(x) if isinstance(spec.default, float) else int(min(x, 10**9)))
+
+
+def test_every_live_update_the_table_accepts_is_stepped_without_an_error():
+    """An update that validate_update accepts must not raise at the next step (the node would leave).
+    Before, peak_seeking.s_min = 1.0 (or s_max = 1e-300) passed and the retune raised "s_max must
+    exceed s_min": validate did not build the peak seeker's and the supervisor's settings."""
+    base = P.load_params_file(P.config_dir() / "ep07_theorem3.yaml")
+    accepted = 0
+    for name, x in _edge_updates():
+        core = ControllerCore({**base, "start_enabled": True})
+        steps(core, 1, 5)
+        if core.update({name: x}):
+            continue
+        accepted += 1
+        outs = steps(core, 6, 5)
+        assert outs and all(math.isfinite(o.command_nm) and abs(o.command_nm) <= T_MAX for o in outs), (name, x)
+    assert accepted > 150
+    assert ControllerCore({**base, "start_enabled": True}).update({"peak_seeking.s_min": 1.0})
