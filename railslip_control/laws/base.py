@@ -488,7 +488,7 @@ class AdaptiveSlipController(SlipLaw):
         g = self.settings
         if g.velocity_filter_hz > 0.0:  # step 0
             v_m_s = self._filtered_velocity(v_m_s, dt_s)
-        s = slip(omega_rad_s, v_m_s, self.tracking.wheel_radius_m)  # (4), R of the model
+        s = (omega_rad_s * self.tracking.wheel_radius_m - v_m_s) / v_m_s  # (4): nominal_models.slip written out
         k = g.k if g.k_reference_speed_m_s <= 0.0 else self._scheduled_k(g, v_m_s)
         e, xi, t_nd, alpha = self.tracking.outer(  # step 2: (6), (13), (16), (22) or (45)-(49)
             self.theta, k, s, omega_rad_s, v_m_s, accel_m_s2, s_d, s_d_rate_1_s)
