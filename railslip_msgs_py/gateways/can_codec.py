@@ -186,7 +186,9 @@ class SignalMap:
             if command is None:
                 raise GatewayConfigError(f"map.{COMMAND_FIELD} must name the command signal")
             axles.append(AxleMap(joint, ns.strip("/"), signals, command))
-        for required in ("wheel_speed_rad_s", "motor_current_q_a"):
+        # i_q: the per-axle controller's motor_current, or the motor map's input; a drive that reports
+        # its torque (wheel_speed_effort signal) need not report currents
+        for required in ("wheel_speed_rad_s",) + (() if effort == "signal" else ("motor_current_q_a",)):
             if any(required not in a.signals for a in axles):
                 raise GatewayConfigError(f"map.{required} must be mapped for every axle")
         if "vehicle_velocity_m_s" not in vehicle:

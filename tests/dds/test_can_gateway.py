@@ -335,6 +335,7 @@ def test_torque_commands_become_command_frames_event_and_cyclic_and_zero_at_the_
         before = b.gateway.get_clock().now().nanoseconds
         b.cycle()
         after = b.gateway.get_clock().now().nanoseconds
+        b.counts()  # delivered (DDS within the process lags under load; read it only once it is here)
         stamp = C.stamp_ns(b.got[C.WHEEL_SPEED][-1])
         assert before <= stamp <= after  # the frame's receive time, on the node clock
     finally:
@@ -520,5 +521,89 @@ def test_n_axle_gateway_fills_effort_per_axle_and_leaves_a_bad_axle_out_never_wi
         assert frames == [(f"Axle{n}_Command", 100.0 * n, 7000) for n in range(1, 5)] + [
             ("Axle2_Command", 50.0, 8000), ("Axle4_Command", 60.0, 8000), ("Axle1_Command", 1.0, 9000)]
         assert g.refused == [0, 0, 1, 0] and g.sent == [2, 2, 1, 2]
+    finally:
+        b.close()
+
+
+TORQUE_DBC = '''VERSION "a drive that reports its torque"
+
+NS_ :
+
+BS_:
+
+BU_: DriveECU Gateway
+
+BO_ 128 Sync: 8 DriveECU
+ SG_ BusTime : 0|48@1+ (1,0) [0|281474976710655] "us" Gateway
+ SG_ Alive : 48|4@1+ (1,0) [0|15] "" Gateway
+ SG_ Checksum : 56|8@1+ (1,0) [0|255] "" Gateway
+
+BO_ 256 VehicleReference: 8 DriveECU
+ SG_ VehicleSpeed : 0|32@1- (1e-06,0) [-100|100] "m/s" Gateway
+ SG_ Alive : 48|4@1+ (1,0) [0|15] "" Gateway
+ SG_ Checksum : 56|8@1+ (1,0) [0|255] "" Gateway
+
+BO_ 273 Axle1_Feedback: 8 DriveECU
+ SG_ WheelSpeed : 0|28@1- (1e-06,0) [-130|130] "rad/s" Gateway
+ SG_ MotorTorque : 28|20@1- (0.1,0) [-50000|50000] "N m" Gateway
+ SG_ Alive : 48|4@1+ (1,0) [0|15] "" Gateway
+ SG_ Checksum : 56|8@1+ (1,0) [0|255] "" Gateway
+
+BO_ 274 Axle2_Feedback: 8 DriveECU
+ SG_ WheelSpeed : 0|28@1- (1e-06,0) [-130|130] "rad/s" Gateway
+ SG_ MotorTorque : 28|20@1- (0.1,0) [-50000|50000] "N m" Gateway
+ SG_ Alive : 48|4@1+ (1,0) [0|15] "" Gateway
+ SG_ Checksum : 56|8@1+ (1,0) [0|255] "" Gateway
+
+BO_ 529 Axle1_Command: 8 Gateway
+ SG_ TorqueCommand : 0|24@1- (0.01,0) [-80000|80000] "N m" DriveECU
+ SG_ Alive : 48|4@1+ (1,0) [0|15] "" DriveECU
+ SG_ Checksum : 56|8@1+ (1,0) [0|255] "" DriveECU
+
+BO_ 530 Axle2_Command: 8 Gateway
+ SG_ TorqueCommand : 0|24@1- (0.01,0) [-80000|80000] "N m" DriveECU
+ SG_ Alive : 48|4@1+ (1,0) [0|15] "" DriveECU
+ SG_ Checksum : 56|8@1+ (1,0) [0|255] "" DriveECU
+'''
+
+
+def test_a_drive_that_reports_its_torque_fills_effort_from_the_dbc_signal(tmp_path):
+    """wheel_speed_effort signal: effort[i] = the axle's MotorTorque signal of that cycle's frame (a
+    DBC at 0.1 N m, +-50 kN m, no currents); an out-of-range torque rejects that axle's frame and
+    leaves the axle out, never with the last torque."""
+    dbc = tmp_path / "torque_drive.dbc"
+    dbc.write_text(TORQUE_DBC)
+    db = load_dbc(dbc)
+    b = Bench(**{"dbc_file": str(dbc), "axles.joints": ["axle_1", "axle_2"], "axles.namespaces": [""],
+                 "axles.dbc_index": [1, 2], "wheel_speed_effort": "signal",
+                 "map.motor_torque_nm": "Axle{n}_Feedback.MotorTorque", "map.motor_current_q_a": "",
+                 "map.motor_current_d_a": "", "map.drive_status": "", "map.vehicle_acceleration_m_s2": "",
+                 "map.desired_slip": "", "map.desired_slip_rate_1_s": "", "missing_after_cycles": 1000.0})
+    try:
+        def send(name, values):
+            b.send(*encode_frame(db.get_message_by_name(name), values, b.alive))
+
+        for k, torques in enumerate(([12345.6, -2000.0], [12345.7, 60000.0], [1.5, 2.5])):
+            send("Sync", {"BusTime": 1000 * k})
+            send("VehicleReference", {"VehicleSpeed": 10.0})
+            for n, torque in enumerate(torques, start=1):
+                if abs(torque) <= 50000:
+                    send(f"Axle{n}_Feedback", {"WheelSpeed": 17.0 + n, "MotorTorque": torque})
+                else:  # beyond the DBC's range: the raw value of 51 kN m, a valid frame otherwise
+                    fid = db.get_message_by_name(f"Axle{n}_Feedback").frame_id
+                    b.alive[fid] = (b.alive[fid] + 1) % 16
+                    raw = bytearray(db.get_message_by_name(f"Axle{n}_Feedback").encode(
+                        {"WheelSpeed": 19_000_000, "MotorTorque": 510_000, "Alive": b.alive[fid], "Checksum": 0},
+                        scaling=False, strict=False))
+                    raw[7] = crc8_j1850(fid.to_bytes(2, "little") + bytes(raw[:7]))
+                    b.send(fid, bytes(raw))
+        send("Sync", {"BusTime": 3000})
+        b.wait(lambda: len(b.got[C.WHEEL_SPEED]) >= 3, "three wheel_speed")
+        msgs = b.got[C.WHEEL_SPEED]
+        assert [list(m.name) for m in msgs] == [["axle_1", "axle_2"], ["axle_1"], ["axle_1", "axle_2"]]
+        assert [list(m.effort) for m in msgs] == [pytest.approx([12345.6, -2000.0], abs=1e-6),
+                                                 pytest.approx([12345.7], abs=1e-6), pytest.approx([1.5, 2.5], abs=1e-6)]
+        assert b.gateway.codec.rejected["out_of_range"]["Axle2_Feedback"] == 1
+        assert b.got[C.MOTOR_CURRENT] == []
     finally:
         b.close()

@@ -23,6 +23,36 @@ from railslip_control.runtime.parameters import EP07_MOTOR
 from railslip_msgs_py.contract import messages as C
 
 
+def warm_up(node, joint_states, torque_pubs, got, joints) -> None:
+    """Wait until the adapter's own writers have matched this node's readers: a publisher seen from
+    here may not yet see our subscription (discovery runs per direction), and what it sent meanwhile
+    is lost. Sends harmless samples (finite joint states, 0 N m commands, the adapter's start values)
+    until each kind comes back, then forgets them."""
+    def spin(seconds: float, until=lambda: False) -> None:
+        stop = time.monotonic() + seconds
+        while not until() and time.monotonic() < stop:
+            rclpy.spin_once(node, timeout_sec=0.01)
+
+    def ping(publish, key: str) -> None:
+        end = time.monotonic() + 20.0
+        while not got[key]:
+            assert time.monotonic() < end, f"no {key} back from the adapter"
+            publish()
+            spin(0.2, lambda: bool(got[key]))
+
+    def joint_state() -> None:
+        js = C.set_stamp(JointState(), 1_000_000_000)
+        js.name, js.velocity, js.effort = list(joints), [1.0] * len(joints), [0.0] * len(joints)
+        joint_states.publish(js)
+
+    ping(joint_state, "wheel")
+    for pub, names in torque_pubs:
+        ping(lambda: pub.publish(C.torque_commands_msg(1_000_000_000, names, [0.0] * len(names))), "commands")
+    spin(0.3)  # the pings' stragglers
+    for v in got.values():
+        v.clear()
+
+
 def test_joint_states_become_wheel_speed_and_torque_commands_an_effort_vector(tmp_path):
     domain = next_domain_id()
     env = dict(os.environ, PYTHONPATH=str(REPO), PYTHONUNBUFFERED="1", ROS_DOMAIN_ID=str(domain),
@@ -53,6 +83,7 @@ def test_joint_states_become_wheel_speed_and_torque_commands_an_effort_vector(tm
         spin_until(lambda: joint_states.get_subscription_count() and all(p.get_subscription_count()
                                                                          for p in torque.values())
                    and node.count_publishers("/effort_controller/commands"), "adapter up")
+        warm_up(node, joint_states, [(torque["axle_1"], ["axle_1"])], got, ["axle_1", "axle_2"])
         # joint_state_broadcaster lists every joint, in its own order, with effort
         js = C.set_stamp(JointState(), 1_234_000_000)
         js.name, js.velocity, js.effort = ["bogie_pivot", "axle_2", "axle_1"], [0.0, 17.5, 17.6], [0.0, 2e4, 3e4]
@@ -133,6 +164,7 @@ def test_one_controller_for_every_joint_gets_the_joint_efforts_and_its_one_comma
         spin_until(lambda: joint_states.get_subscription_count() and torque.get_subscription_count()
                    and node.count_publishers("/effort_controller/commands")
                    and node.count_publishers(C.WHEEL_SPEED), "adapter up")
+        warm_up(node, joint_states, [(torque, joints)], got, joints)
         assert node.count_publishers(C.MOTOR_CURRENT) == 0
         js = C.set_stamp(JointState(), 2_000_000_000)
         js.name = ["bogie_pivot"] + joints[::-1]
