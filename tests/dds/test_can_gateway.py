@@ -146,7 +146,7 @@ def test_bus_faults_are_not_published_and_are_counted_by_reason(bench):
     assert LEVEL[g.diagnostic_status().level] == "OK"
     rows = []
 
-    def row(fault: str, counter: str, inject, prepare=None, topic=C.WHEEL_SPEED) -> None:
+    def row(fault: str, counter: str, inject, prepare=None, topic=C.WHEEL_SPEED):
         """A good cycle (or ``prepare``) so that every frame is fresh, then the fault alone."""
         (prepare or bench.cycle)()
         g.diagnostic_status()  # what came before is reported: the level below is the fault's
@@ -160,6 +160,7 @@ def test_bus_faults_are_not_published_and_are_counted_by_reason(bench):
         rows.append((fault, "yes" if published else "no", LEVEL[status.level], counter))
         if not published:  # everything the gateway dropped is seen in /diagnostics
             assert LEVEL[status.level] in ("WARN", "ERROR"), (fault, status.message, dict(g.codec.rejected))
+        return status
 
     fid, good = bench.frame("Axle1_Feedback", {"WheelSpeed": 17.6, "CurrentQ": 700.0})
 
@@ -204,9 +205,10 @@ def test_bus_faults_are_not_published_and_are_counted_by_reason(bench):
     bench.cycle()
     assert "Axle1_Feedback" not in _kv(g.diagnostic_status())["missing"].split(",")
 
-    row("error frame (bus-off, bus errors)", "`error_events`, then `reconnects`",
-        lambda: bench.send(0x20000080, b"\0" * 8, is_error_frame=True))
-    assert "bus error" in g.diagnostic_status().message or g.bus_state != "up"
+    status = row("error frame (bus-off, bus errors)", "`error_events`, then `reconnects`",
+                 lambda: bench.send(0x20000080, b"\0" * 8, is_error_frame=True))
+    # the report right after the error frame says so (a later one may not: the bus is up again after 0.1 s)
+    assert "bus error" in status.message, status.message
     bench.wait(lambda: g.reconnects >= 1 and g.bus_state == "up", "reconnect")
     before = bench.counts()[C.WHEEL_SPEED]
     bench.cycle()
