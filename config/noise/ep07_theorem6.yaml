@@ -28,7 +28,7 @@
   ros__parameters:
     base_params_file: ep07_theorem6.yaml
     gains:
-      gamma: [0.056, 0.0028, 0.0028]
+      gamma: [0.028, 0.0028, 0.0028]
       harmonic_hz: 2.0
       harmonic_phase_lead_rad: 1.4
       gamma_harmonic: 0.03
@@ -36,6 +36,9 @@
       beta: 550.0
       k_ft: 700.0
       k_reference_speed_m_s: 10.0
+    limits:
+      command_play_nm: 20000.0
+      command_play_noise_gain: 8.0
     estimator:
       type: kalman_oscillator
       adhesion_force_drift_n: 100.0

@@ -42,6 +42,7 @@ LOCK_LOOKAHEAD_S = 0.05  # braking safety: how far ahead the wheel speed is pred
 LOCK_RATE_FILTER_S = 0.005  # time constant of the filtered wheel-speed rate it uses [s]
 K_SCHEDULE_MAX = 4.0  # the speed-scheduled K (Gains.k_reference_speed_m_s) stays within this x K
 COMMAND_LOWPASS_BOUND = 10.0  # the command low-pass's state is kept within this x torque_max_nm
+COMMAND_PLAY_NOISE_WINDOW_S = 0.02  # time constant of the play's running mean of |second difference| [s]
 
 
 
@@ -108,6 +109,8 @@ class SlipLaw:
         self._torque_nm = 0.0
         self._command_lp = math.nan  # state of the optional command low-pass (AdaptiveSlipController)
         self._play_nm = math.nan  # state of the optional command play (Limits.command_play_nm)
+        self._play_inputs = (0.0, 0.0)  # its last two inputs and the running mean of |second difference|
+        self._play_noise_nm = 0.0
 
     def retune(self, model: NominalModel, settings, limits: Limits) -> None:
         """New settings from the next step on. The default (baselines): start the law afresh
@@ -140,7 +143,7 @@ class SlipLaw:
             return self._restart(s_d, dt_s)
         raw = self._shape(raw, dt_s)
         if self.limits.command_play_nm > 0.0:
-            raw = self._play(raw)
+            raw = self._play(raw, dt_s)
         t_z, saturated = self._clip(raw)
         t_z = self._taper(t_z, v_m_s, s_d)
         try:
@@ -224,11 +227,17 @@ class SlipLaw:
         """Between the tracking and the clip: shape the unclipped command (default: as it is)."""
         return raw_nm
 
-    def _play(self, raw_nm: float) -> float:
+    def _play(self, raw_nm: float, dt_s: float) -> float:
         """Step 3b: the optional play (backlash) operator of width w = ``Limits.command_play_nm`` on
         the unclipped command (beyond the paper, issue 13)::
 
             y <- min(max(y, u - w/2), u + w/2)
+
+        With ``Limits.command_play_noise_gain`` c > 0 the width follows the command's own noise,
+        w = min(w_max, c m), m the running mean (first order, COMMAND_PLAY_NOISE_WINDOW_S) of the
+        second difference |u_k - 2 u_k-1 + u_k-2| of the input, which a smooth command barely has
+        and white noise of std sigma has at 1.95 sigma: no play without noise (a clean run, a
+        calm low-adhesion brake keep the law's command), and a band sized to the noise with it.
 
         The output y moves only when the input u leaves [y - w/2, y + w/2], and then just to its
         edge: |y - u| <= w/2 always (the lag is at most w/2), moves of u smaller than w (noise
@@ -239,10 +248,20 @@ class SlipLaw:
         torque_max_nm. The clip (with ControllerCore's command window), the braking taper and the
         braking safety come after it, so it never bypasses them. Why and how much: docs/tuning.md,
         "A play on the command"."""
+        lim = self.limits
         y = self._play_nm
         if not math.isfinite(y):
             y = self.command_nm if math.isfinite(self.command_nm) else raw_nm
-        y = play(y, raw_nm, self.limits.command_play_nm)
+            self._play_inputs = (raw_nm, raw_nm)
+            self._play_noise_nm = 0.0
+        width = lim.command_play_nm
+        if lim.command_play_noise_gain > 0.0:
+            u1, u2 = self._play_inputs
+            self._play_inputs = (raw_nm, u1)
+            gain = min(1.0, dt_s / COMMAND_PLAY_NOISE_WINDOW_S)
+            self._play_noise_nm += gain * (abs(raw_nm - 2.0 * u1 + u2) - self._play_noise_nm)
+            width = min(width, lim.command_play_noise_gain * self._play_noise_nm)
+        y = play(y, raw_nm, width)
         bound = COMMAND_LOWPASS_BOUND * self.limits.torque_max_nm
         y = min(max(y, -bound), bound)
         self._play_nm = y

@@ -172,6 +172,10 @@ class Limits:
         paper, issue 13; 0, the default, is the law as written): the command moves only once the
         law's output leaves [T_z - w/2, T_z + w/2], so sample-to-sample moves smaller than w
         (measurement noise amplified by the loops) do not reach the drive. See SlipLaw._play.
+    command_play_noise_gain : float
+        c [-]: 0 (default) keeps the play's width at command_play_nm; > 0 makes it
+        min(command_play_nm, c m), m the running mean of the command's |second difference| (its
+        noise; ~0 on a smooth command), so there is no play without noise.
     """
 
     torque_max_nm: float = 80_000.0
@@ -183,11 +187,12 @@ class Limits:
     holding_torque_nm: float = 0.0
     lock_slip: float = 0.5
     command_play_nm: float = 0.0
+    command_play_noise_gain: float = 0.0
 
     def __post_init__(self) -> None:
         check_positive(self, ("torque_max_nm", "v_min_m_s", "v_max_m_s", "torque_ramp_nm_s"))
         check_positive(self, ("guard_torque_nm", "handover_speed_m_s", "holding_torque_nm", "lock_slip",
-                              "command_play_nm"),
+                              "command_play_nm", "command_play_noise_gain"),
                        allow_zero=True)
         if self.lock_slip >= 1.0:
             raise ValueError("Limits.lock_slip must be < 1 (1 is a locked wheel)")

@@ -134,6 +134,8 @@ CONTROLLER_PARAMETERS: tuple[ParamSpec, ...] = (
        "wheel never turns backwards (0: off)", lo=0.0, hi=0.99),
     _p("limits.command_play_nm", _L.command_play_nm, "N m", "width w of a play on the command: it moves only "
        "once the law's output is more than w/2 away (blocks noise-sized moves; 0: off, the paper)", lo=0.0, hi=1e6),
+    _p("limits.command_play_noise_gain", _L.command_play_noise_gain, "-", "c: the play's width is min(w, c x the "
+       "running mean of the command's |second difference|), no play without noise (0: w fixed)", lo=0.0, hi=1e3),
     _p("model.wheel_radius_m", _M.wheel_radius_m, "m", "nominal R", lo=0.0, lo_open=True, hi=5.0),
     _p("model.wheel_inertia_kg_m2", _M.wheel_inertia_kg_m2, "kg m^2", "nominal J", lo=0.0, lo_open=True),
     _p("model.mass_kg", _M.mass_kg, "kg", "nominal M (mass on the driven axle)", lo=0.0, lo_open=True),
@@ -445,7 +447,7 @@ def build_settings(values: dict[str, Any]) -> tuple[NominalModel, Gains, Limits]
         "harmonic_hz", "gamma_harmonic", "harmonic_phase_lead_rad", "tau0_s", "gamma0")})
     limits = Limits(**{name: float(v[f"limits.{name}"]) for name in (
         "torque_max_nm", "v_min_m_s", "v_max_m_s", "guard_torque_nm", "torque_ramp_nm_s", "handover_speed_m_s",
-        "holding_torque_nm", "lock_slip", "command_play_nm")})
+        "holding_torque_nm", "lock_slip", "command_play_nm", "command_play_noise_gain")})
     return model, gains, limits
 
 

@@ -145,3 +145,46 @@ def test_the_compiled_kernel_leaves_a_run_with_the_play_to_the_readable_loop():
     assert reason is not None and "command_play_nm" in reason
     plain = coverage(plant, Theorem3(MODEL, Gains(), LIMITS))
     assert plain is None or "command_play_nm" not in plain
+
+
+def noise_scaled(width, gain, raw, dt=DT):
+    """The width rule of SlipLaw._play with Limits.command_play_noise_gain, written out: the running
+    mean m of |u_k - 2 u_k-1 + u_k-2| (first order, COMMAND_PLAY_NOISE_WINDOW_S; the first input
+    stands for the two before it) and w_k = min(w, c m_k)."""
+    from railslip_control.laws.base import COMMAND_PLAY_NOISE_WINDOW_S
+
+    a = min(1.0, dt / COMMAND_PLAY_NOISE_WINDOW_S)
+    m, u1, u2, out, y = 0.0, raw[0], raw[0], [], 0.0
+    for u in raw:
+        m += a * (abs(u - 2.0 * u1 + u2) - m)
+        u1, u2 = u, u1
+        y = play(y, u, min(width, gain * m))
+        out.append(y)
+    return out
+
+
+def test_noise_scaled_width_follows_the_commands_second_difference():
+    """Limits.command_play_noise_gain = c: the width is min(w, c m); the command is the play of
+    the paper law's unclipped command with that width, sample by sample."""
+    wide = replace(LIMITS, torque_max_nm=1e15)
+    paper = Theorem3(MODEL, Gains(), wide)
+    law = Theorem3(MODEL, Gains(), replace(wide, command_play_nm=20_000.0, command_play_noise_gain=8.0))
+    raw = [paper.step(w, v, t, 0.1, DT) for w, v, t in SAMPLES]
+    got = [law.step(w, v, t, 0.1, DT) for w, v, t in SAMPLES]
+    assert got == pytest.approx(noise_scaled(20_000.0, 8.0, raw), rel=1e-12, abs=1e-6)
+    assert got != pytest.approx(run_play(raw, 20_000.0, 0.0), rel=1e-6)  # not the fixed width
+
+
+def test_noise_scaled_width_is_no_play_on_a_smooth_command_and_blocks_noise():
+    """A ramp (zero second difference but at its start) passes with a lag that dies out (at most
+    c a 10 N m / 2 = 2 N m); the same ramp with white noise of std 1 kN m (second difference
+    ~1.95 kN m) is held within w/2 of it with a fraction of its variation."""
+    ramp = [10.0 * k for k in range(400)]
+    out = noise_scaled(20_000.0, 8.0, ramp)
+    assert max(abs(a - b) for a, b in zip(out, ramp)) <= 2.0 + 1e-9
+    assert out[300:] == pytest.approx(ramp[300:], abs=1e-6)
+    rng = random.Random(1)
+    noisy = [x + rng.gauss(0.0, 1000.0) for x in ramp]
+    out = noise_scaled(20_000.0, 8.0, noisy)
+    assert tv(out[100:]) < 0.01 * tv(noisy[100:])  # 0.0008 measured
+    assert all(abs(a - b) <= 10_000.0 + 1e-9 for a, b in zip(out, noisy))
