@@ -15,7 +15,8 @@ NOISE_GAINS = ("gains.k", "gains.beta", "gains.k_ft", "gains.gamma", "gains.harm
                "gains.harmonic_phase_lead_rad", "gains.k_reference_speed_m_s", "estimator.type",
                "estimator.adhesion_force_drift_n", "estimator.oscillation_drift_n", "estimator.oscillation_hz",
                "estimator.wheel_speed_noise_rad_s", "estimator.wheel_speed_noise_relative", "estimator.innovation_window_s",
-               "estimator.drift_boost_max", "estimator.start_boost", "estimator.start_boost_s", "estimator.torque_noise_nm")
+               "estimator.drift_boost_max", "estimator.start_boost", "estimator.start_boost_s", "estimator.torque_noise_nm",
+               "limits.command_play_nm", "limits.command_play_noise_gain")
 
 
 def noise_tuned(law):
@@ -66,8 +67,10 @@ def total_variation_ratio(traces, clean_traces):
 
 def test_two_tenths_percent_noise_on_omega_and_v_with_the_harmonic_and_lower_gains():
     """0.2 % white on omega and v (issue 13's hardest row; targets RMS <= 0.002, at the limit
-    <= 2 %, torque TV <= 3x the clean run): config/noise/ep07_theorem3.yaml measured 0.0012, 0.07 %,
-    7.2x = 15.2 MN m (docs/tuning.md), bounds 0.0016, 1 %, 8.5x and 17 MN m. The overlay of the
+    <= 2 %, torque TV <= 3x the clean run): config/noise/ep07_theorem3.yaml measured 0.0011, 0.0 %,
+    4.6x = 5.5 MN m over a clean 1.21 (docs/tuning.md, "A play on the command"), bounds 0.0016, 1 %,
+    5.5x and 7 MN m; before the play (Gamma(c_mu) 6.33, no play) 0.0012, 0.07 %, 7.2x = 15.2 MN m,
+    and these gains without the play 12x = 14.8 MN m (checked below). The overlay of the
     previous round (fixed wheel-speed std 0.035 rad/s, F_0 drift 1500 N/sqrt(s), no boosts, beta
     700): 0.0018, 5.0 %, 25.1x = 46.1 MN m; this round's intermediate files: 0.0016, 1.2 %, 15.6x
     = 28.5 MN m (drift 1000); 0.0013, 0.3 %, 7.4x = 22.3 MN m over a clean TV of 3.0 (drift 200,
@@ -85,13 +88,19 @@ def test_two_tenths_percent_noise_on_omega_and_v_with_the_harmonic_and_lower_gai
     prev_traces, prev, _ = run_case("theorem3", scenario)
     assert m.rms_slip_error <= 0.0016 and m.adhesion_utilisation >= 0.998  # 99.91 % measured (no target here)
     assert saturated_fraction(traces) <= 0.01
-    assert total_variation_ratio(traces, clean_traces) <= 8.5
-    assert np.sum(np.abs(np.diff(traces["torque_command_nm"]))) <= 17e6
+    assert total_variation_ratio(traces, clean_traces) <= 5.5
+    assert np.sum(np.abs(np.diff(traces["torque_command_nm"]))) <= 7e6
     # the estimated slip's step per sample (what the laws amplify into the command's TV), after 2 s:
     # 0.00017 measured, the previous round's filter 0.00046
+    no_play = {**tuned, "limits.command_play_nm": 0.0}
+    no_play_traces, _, _ = run_case("theorem3", scenario, controller=no_play)
+    no_play_clean, _, _ = run_case("theorem3", controller=no_play)
+    assert total_variation_ratio(no_play_traces, no_play_clean) > 9.0  # 12.0 measured
+    # the play's width follows the noise: the clean run keeps its command (TV 1.21 against 1.23)
+    assert abs(total_variation_ratio(clean_traces, no_play_clean) - 1.0) < 0.05
     late = traces["t_s"] >= 2.0
     assert np.std(np.diff(traces["slip_estimated"][late])) <= 0.00025
-    assert saturated_fraction(walk_traces) > 0.15
+    assert saturated_fraction(walk_traces) > 0.10  # 14.5 % measured with the play (over 15 % before it); 0.0 % above
     assert prev.rms_slip_error > 0.0035 and saturated_fraction(prev_traces) > 0.6
     assert clean.rms_slip_error <= 0.0005 and clean.adhesion_utilisation >= 0.999
 
@@ -126,11 +135,12 @@ def test_the_noise_tuned_gains_brake_from_6_m_s_only_with_the_speed_scheduled_k(
 
 
 def test_two_tenths_percent_noise_theorem6_overlay():
-    """config/noise/ep07_theorem6.yaml on the 0.2 % row: RMS 0.0011, at the limit 0.0 %, TV 8.5x the
-    clean run (measured; the previous round's overlay 0.0016, 4.2 %, 28.5x); clean RMS 0.0002."""
+    """config/noise/ep07_theorem6.yaml on the 0.2 % row: RMS 0.0011, at the limit 0.0 %, TV 4.7x the
+    clean run (measured; before the play 8.5x; the previous round's overlay 0.0016, 4.2 %, 28.5x);
+    clean RMS 0.0002."""
     tuned = noise_tuned("theorem6")
     traces, m, _ = run_case("theorem6", "suite/noise/white_both_0p2.yaml", controller=tuned)
     clean_traces, clean, _ = run_case("theorem6", controller=tuned)
     assert m.rms_slip_error <= 0.0016 and saturated_fraction(traces) <= 0.01
-    assert total_variation_ratio(traces, clean_traces) <= 10.0
+    assert total_variation_ratio(traces, clean_traces) <= 5.5
     assert clean.rms_slip_error <= 0.0005 and clean.adhesion_utilisation >= 0.999
