@@ -29,7 +29,7 @@
   ros__parameters:
     base_params_file: ep07_theorem3.yaml
     gains:
-      gamma: [2.0, 0.42, 0.42]
+      gamma: [4.0, 0.42, 0.42]
       harmonic_hz: 2.0
       harmonic_phase_lead_rad: 1.4
       gamma_harmonic: 3.0

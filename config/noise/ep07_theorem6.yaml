@@ -28,7 +28,7 @@
   ros__parameters:
     base_params_file: ep07_theorem6.yaml
     gains:
-      gamma: [0.028, 0.0028, 0.0028]
+      gamma: [0.04, 0.0028, 0.0028]
       harmonic_hz: 2.0
       harmonic_phase_lead_rad: 1.4
       gamma_harmonic: 0.03
