@@ -79,6 +79,16 @@ def _require(contents: BagContents, topics: tuple[str, ...], why: str) -> None:
         raise BagError(f"the bag lacks {', '.join(missing)} ({why}); it has: {have}")
 
 
+def _check_types(path, types: dict[str, str], used: tuple[str, ...]) -> None:
+    """A contract topic the evaluation reads (``used``), recorded with another type: a clear error
+    naming both (before: a KeyError or AttributeError traceback from the decoder, or a torque_command
+    of another type silently left out)."""
+    for short in used:
+        if short in types and types[short] != N.TOPIC_TYPES[short]:
+            raise BagError(f"{path}: {short} is {types[short]} in the bag; the contract's {short} is "
+                           f"{N.TOPIC_TYPES[short]} (docs/contract.md)")
+
+
 EVALUATED_TOPICS = (N.GROUND_TRUTH, N.CONTROLLER_STATE, N.TORQUE_COMMAND, N.DESIRED_SLIP, N.WHEEL_SPEED,
                     N.VEHICLE_VELOCITY)
 
@@ -132,6 +142,7 @@ def traces_in_bulk(path: str | Path, wheel_radius_m: float = 0.625,
     from_drive = N.GROUND_TRUTH not in types and N.WHEEL_SPEED not in types and N.DRIVE_STATE in types
     needed += ([N.GROUND_TRUTH] if N.GROUND_TRUTH in types else
                [N.DRIVE_STATE] if from_drive else [N.WHEEL_SPEED, N.VEHICLE_VELOCITY])
+    _check_types(path, types, tuple(needed))
     arrays = bag.read(needed)
     contents = BagContents([], types, False, "")
     _require(contents, (N.TORQUE_COMMAND,), "the commands to evaluate")
@@ -190,6 +201,8 @@ def traces_per_message(path: str | Path, wheel_radius_m: float = 0.625,
     a = TraceAssembler()
     has_truth = N.GROUND_TRUTH in contents.topics
     from_drive = not has_truth and N.WHEEL_SPEED not in contents.topics and N.DRIVE_STATE in contents.topics
+    _check_types(path, contents.topics, (N.CONTROLLER_STATE, N.TORQUE_COMMAND, N.DESIRED_SLIP) + (
+        (N.GROUND_TRUTH,) if has_truth else (N.DRIVE_STATE,) if from_drive else (N.WHEEL_SPEED, N.VEHICLE_VELOCITY)))
     if not has_truth and not from_drive:
         _require(contents, (N.WHEEL_SPEED, N.VEHICLE_VELOCITY), "the slip, without ground_truth or drive_state")
     wheel, velocity = {}, {}

@@ -106,3 +106,19 @@ def test_a_truncated_bag_is_re_run_as_far_as_it_goes_with_a_warning(recorded, tm
     assert bag_rerun.rerun_main([str(cut), "--controller", str(CONFIG / "ep07_theorem3.yaml")]) == 0
     out = capsys.readouterr()
     assert "truncated" in out.err and "steps re-run" in out.out
+
+
+@pytest.mark.parametrize("topic", ["/torque_command", "/ground_truth"])
+def test_evaluate_names_a_topic_of_the_wrong_type(recorded, tmp_path, topic):
+    """evaluate, both decoders: a topic it reads with another type than the contract's is a BagError
+    naming both types. Before: ground_truth as Float64 was a KeyError traceback, torque_command as
+    Float64 was silently left out (the run evaluated without its commands)."""
+    from railslip_sim.evaluation import bag_evaluation as E
+
+    bag, _ = recorded
+    faulty = rewrite(bag, tmp_path / "faulty", lambda t, i, typ, data: (
+        ("std_msgs/msg/Float64", serialize_message(Float64(data=1.0))) if t == topic else (typ, data)))
+    for traces in (E.traces_in_bulk, E.traces_per_message):
+        with pytest.raises(BagError, match=f"{topic[1:]} is std_msgs/msg/Float64.*sensor_msgs/msg/JointState"):
+            traces(faulty)
+    assert E.evaluate_main([str(faulty)]) == 2
