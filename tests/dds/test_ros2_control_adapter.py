@@ -23,6 +23,38 @@ from railslip_control.runtime.parameters import EP07_MOTOR
 from railslip_msgs_py.contract import messages as C
 
 
+class AdapterRun:
+    """The adapter as its own process with these ``-p`` parameters, and a stand-in node for
+    ros2_control in this process."""
+
+    def __init__(self, tmp_path, *params: str) -> None:
+        domain = next_domain_id()
+        env = dict(os.environ, PYTHONPATH=str(REPO), PYTHONUNBUFFERED="1", ROS_DOMAIN_ID=str(domain),
+                   ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+        self.log_path = tmp_path / "adapter.log"
+        self.log = open(self.log_path, "w")
+        self.proc = subprocess.Popen([sys.executable, "-m", "railslip_msgs_py.ros.ros2_control_adapter", "--ros-args",
+                                      *[x for item in params for x in ("-p", item)]],
+                                     env=env, stdout=self.log, stderr=subprocess.STDOUT)
+        os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+        rclpy.init(domain_id=domain)
+        self.node = rclpy.create_node("stand_in_ros2_control")
+
+    def spin_until(self, cond, what: str, timeout_s: float = 20.0) -> None:
+        end = time.monotonic() + timeout_s
+        while not cond():
+            assert self.proc.poll() is None, self.log_path.read_text()
+            assert time.monotonic() < end, f"timed out: {what}\n" + self.log_path.read_text()
+            rclpy.spin_once(self.node, timeout_sec=0.01)
+
+    def close(self) -> None:
+        if self.proc.poll() is None:
+            self.proc.kill()
+        self.node.destroy_node()
+        rclpy.try_shutdown()
+        self.log.close()
+
+
 def warm_up(node, joint_states, torque_pubs, got, joints) -> None:
     """Wait until the adapter's own writers have matched this node's readers: a publisher seen from
     here may not yet see our subscription (discovery runs per direction), and what it sent meanwhile
@@ -54,17 +86,9 @@ def warm_up(node, joint_states, torque_pubs, got, joints) -> None:
 
 
 def test_joint_states_become_wheel_speed_and_torque_commands_an_effort_vector(tmp_path):
-    domain = next_domain_id()
-    env = dict(os.environ, PYTHONPATH=str(REPO), PYTHONUNBUFFERED="1", ROS_DOMAIN_ID=str(domain),
-               ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
-    log = open(tmp_path / "adapter.log", "w")
-    proc = subprocess.Popen([sys.executable, "-m", "railslip_msgs_py.ros.ros2_control_adapter", "--ros-args",
-                             "-p", "joints:=[axle_1, axle_2]", "-p", "axles.namespaces:=[axle_1, axle_2]",
-                             "-p", "command_topic:=/effort_controller/commands"],
-                            env=env, stdout=log, stderr=subprocess.STDOUT)
-    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-    rclpy.init(domain_id=domain)
-    node = rclpy.create_node("stand_in_ros2_control")
+    run = AdapterRun(tmp_path, "joints:=[axle_1, axle_2]", "axles.namespaces:=[axle_1, axle_2]",
+                     "command_topic:=/effort_controller/commands")
+    proc, node, spin_until = run.proc, run.node, run.spin_until
     got = {"wheel": [], "current_1": [], "commands": []}
     try:
         joint_states = node.create_publisher(JointState, "/joint_states", 10)
@@ -72,13 +96,6 @@ def test_joint_states_become_wheel_speed_and_torque_commands_an_effort_vector(tm
         node.create_subscription(JointState, C.WHEEL_SPEED, got["wheel"].append, LISTEN)
         node.create_subscription(Vector3Stamped, f"/axle_1/{C.MOTOR_CURRENT}", got["current_1"].append, LISTEN)
         node.create_subscription(Float64MultiArray, "/effort_controller/commands", got["commands"].append, LISTEN)
-
-        def spin_until(cond, what, timeout_s=20.0):
-            end = time.monotonic() + timeout_s
-            while not cond():
-                assert proc.poll() is None, (tmp_path / "adapter.log").read_text()
-                assert time.monotonic() < end, f"timed out: {what}\n" + (tmp_path / "adapter.log").read_text()
-                rclpy.spin_once(node, timeout_sec=0.01)
 
         spin_until(lambda: joint_states.get_subscription_count() and all(p.get_subscription_count()
                                                                          for p in torque.values())
@@ -120,11 +137,7 @@ def test_joint_states_become_wheel_speed_and_torque_commands_an_effort_vector(tm
         assert proc.wait(10) == 0
         assert "joint_states has no joint 'axle_2'" in (tmp_path / "adapter.log").read_text()
     finally:
-        if proc.poll() is None:
-            proc.kill()
-        node.destroy_node()
-        rclpy.try_shutdown()
-        log.close()
+        run.close()
 
 
 def test_one_controller_for_every_joint_gets_the_joint_efforts_and_its_one_command_becomes_one_vector(tmp_path):
@@ -135,17 +148,9 @@ def test_one_controller_for_every_joint_gets_the_joint_efforts_and_its_one_comma
     controller's one torque_command of all joints -> one effort vector; one of some joints (a
     watchdog ramp) updates those; a non-finite entry is refused alone; leaving sends zeros."""
     joints = [f"axle_{k}" for k in range(1, 5)]
-    domain = next_domain_id()
-    env = dict(os.environ, PYTHONPATH=str(REPO), PYTHONUNBUFFERED="1", ROS_DOMAIN_ID=str(domain),
-               ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
-    log = open(tmp_path / "adapter.log", "w")
-    proc = subprocess.Popen([sys.executable, "-m", "railslip_msgs_py.ros.ros2_control_adapter", "--ros-args",
-                             "-p", f"joints:=[{', '.join(joints)}]", "-p", "axles.namespaces:=['']",
-                             "-p", "wheel_speed_effort:=joint_effort"],
-                            env=env, stdout=log, stderr=subprocess.STDOUT)
-    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-    rclpy.init(domain_id=domain)
-    node = rclpy.create_node("stand_in_ros2_control")
+    run = AdapterRun(tmp_path, f"joints:=[{', '.join(joints)}]", "axles.namespaces:=['']",
+                     "wheel_speed_effort:=joint_effort")
+    proc, node, spin_until = run.proc, run.node, run.spin_until
     got = {"wheel": [], "current": [], "commands": []}
     try:
         joint_states = node.create_publisher(JointState, "/joint_states", 10)
@@ -153,13 +158,6 @@ def test_one_controller_for_every_joint_gets_the_joint_efforts_and_its_one_comma
         node.create_subscription(JointState, C.WHEEL_SPEED, got["wheel"].append, LISTEN)
         node.create_subscription(Vector3Stamped, C.MOTOR_CURRENT, got["current"].append, LISTEN)
         node.create_subscription(Float64MultiArray, "/effort_controller/commands", got["commands"].append, LISTEN)
-
-        def spin_until(cond, what, timeout_s=20.0):
-            end = time.monotonic() + timeout_s
-            while not cond():
-                assert proc.poll() is None, (tmp_path / "adapter.log").read_text()
-                assert time.monotonic() < end, f"timed out: {what}\n" + (tmp_path / "adapter.log").read_text()
-                rclpy.spin_once(node, timeout_sec=0.01)
 
         spin_until(lambda: joint_states.get_subscription_count() and torque.get_subscription_count()
                    and node.count_publishers("/effort_controller/commands")
@@ -204,8 +202,4 @@ def test_one_controller_for_every_joint_gets_the_joint_efforts_and_its_one_comma
         assert "effort of 'axle_2' is nan: axle_2 left out of wheel_speed" in text
         assert "needs each joint's effort state interface" in text
     finally:
-        if proc.poll() is None:
-            proc.kill()
-        node.destroy_node()
-        rclpy.try_shutdown()
-        log.close()
+        run.close()
