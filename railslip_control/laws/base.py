@@ -250,20 +250,32 @@ class SlipLaw:
         "A play on the command"."""
         lim = self.limits
         y = self._play_nm
-        if not math.isfinite(y):
+        if y != y or y == math.inf or y == -math.inf:  # not started (NaN): at the command in force
             y = self.command_nm if math.isfinite(self.command_nm) else raw_nm
             self._play_inputs = (raw_nm, raw_nm)
             self._play_noise_nm = 0.0
-        width = lim.command_play_nm
-        if lim.command_play_noise_gain > 0.0:
+        half = 0.5 * lim.command_play_nm
+        gain = lim.command_play_noise_gain
+        if gain > 0.0:
             u1, u2 = self._play_inputs
             self._play_inputs = (raw_nm, u1)
-            gain = min(1.0, dt_s / COMMAND_PLAY_NOISE_WINDOW_S)
-            self._play_noise_nm += gain * (abs(raw_nm - 2.0 * u1 + u2) - self._play_noise_nm)
-            width = min(width, lim.command_play_noise_gain * self._play_noise_nm)
-        y = play(y, raw_nm, width)
-        bound = COMMAND_LOWPASS_BOUND * self.limits.torque_max_nm
-        y = min(max(y, -bound), bound)
+            d2 = raw_nm - 2.0 * u1 + u2
+            m = self._play_noise_nm
+            m += (dt_s / COMMAND_PLAY_NOISE_WINDOW_S if dt_s < COMMAND_PLAY_NOISE_WINDOW_S else 1.0) * (
+                (d2 if d2 >= 0.0 else -d2) - m)
+            self._play_noise_nm = m
+            if 0.5 * gain * m < half:
+                half = 0.5 * gain * m
+        # play(y, raw_nm, 2 half) written out (hot path), then kept within +-COMMAND_LOWPASS_BOUND T_max
+        if y < raw_nm - half:
+            y = raw_nm - half
+        elif y > raw_nm + half:
+            y = raw_nm + half
+        bound = COMMAND_LOWPASS_BOUND * lim.torque_max_nm
+        if y > bound:
+            y = bound
+        elif y < -bound:
+            y = -bound
         self._play_nm = y
         return y
 
