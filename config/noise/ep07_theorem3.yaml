@@ -7,9 +7,12 @@
 # drift 100 N/sqrt(s), raised by up to 30x while the omega innovations are too large
 # (estimator.innovation_window_s = 50 ms) and to 30 exp(-t/0.3 s) x after each (re)start
 # (estimator.start_boost), when the law pulls the slip to s_d.
-# 0.2 % white noise on omega and v: RMS 0.0012, command at the limit 0.1 %,
-# torque TV 15.2 MN m = 7.2x the clean run's 2.10 (seeds 1-3: RMS 0.0010-0.0011, 0.0 %, 7.0-7.3x;
-# shipped file: 0.0041, 76 %, 47x).
+# A play on the command (limits.command_play_nm 20 kN m, its width min(w, 8 x the running mean of
+# the command's |second difference|): no play without noise; beyond the paper, docs/tuning.md, "A play
+# on the command"), with Gamma(c_mu) 4 (was 6.33; lower lost the slip on a 1.5 Hz bounce).
+# 0.2 % white noise on omega and v: RMS 0.0011, command at the limit 0.0 %,
+# torque TV 6.9 MN m = 5.1x the clean run's 1.35 (seeds 1-3: RMS 0.0010, 0.0 %, 4.7-5.0x; before the play
+# 15.2 MN m = 7.2x the clean run's 2.10; shipped file: 0.004, 75 %, 47x).
 # Braking started at 6 m/s loses the slip with K = 150 (the open-loop pole grows like 1/v): K is
 # scheduled as K (10/v)^2 below 10 m/s (gains.k_reference_speed_m_s). Not the default file: the
 # compiled kernel (railslip_sim/scenarios/kernel.py) does not run these stages, the paper laws'
@@ -23,8 +26,10 @@
 #   python -m railslip_sim.tools.tune --law theorem3 --base config/noise/ep07_theorem3.yaml --set estimator.adhesion_force_drift_n=200 estimator.start_boost=30 estimator.start_boost_s=0.3 --jobs 2 --write config/noise/ep07_theorem3.yaml
 # then (cost 21.539: with beta 625):
 #   python -m railslip_sim.tools.tune --law theorem3 --base config/noise/ep07_theorem3.yaml --set estimator.adhesion_force_drift_n=100 estimator.start_boost=30 estimator.torque_noise_nm=50 --jobs 2 --write config/noise/ep07_theorem3.yaml
-# tuned by railslip_sim.tools.tune (docs/tuning.md), cost 14.736:
+# then (cost 14.736: before the play):
 #   python -m railslip_sim.tools.tune --law theorem3 --base config/noise/ep07_theorem3.yaml --set gains.beta=550 --jobs 2 --write config/noise/ep07_theorem3.yaml
+# then, by hand from grids (docs/tuning.md, "A play on the command"), cost 7.612:
+#   python -m railslip_sim.tools.tune --law theorem3 --base config/noise/ep07_theorem3.yaml --set gains.gamma=4:0.42:0.42 limits.command_play_nm=20000 limits.command_play_noise_gain=8 --jobs 2
 /**:
   ros__parameters:
     base_params_file: ep07_theorem3.yaml
