@@ -36,10 +36,10 @@ ROUNDS = 3
 class Loop:
     """One law on one plant: ``step()`` does one control period and returns the law's step time [ns]."""
 
-    def __init__(self, law_name: str, scenario_file: str) -> None:
+    def __init__(self, law_name: str, scenario_file: str, values: dict | None = None) -> None:
         self.cfg = load_scenario(CONFIG / scenario_file)
         self.plant = self.cfg.make_plant()
-        self.law = make_law(load_params_file(CONFIG / f"ep07_{law_name}.yaml"))
+        self.law = make_law(values or load_params_file(CONFIG / f"ep07_{law_name}.yaml"))
         self.dt = self.cfg.scenario.control_period_s
         self.uses_accel = self.law.uses_acceleration
         self.statuses: dict[str, int] = {}
@@ -118,6 +118,18 @@ def main() -> None:
         label = f"estimator {kind}" + (" + boosts, rel." if "estimator.innovation_window_s" in extra
                                        else " + accel" if extra else "")
         print(f"{label:<28}{est_ns / 1e3:>10.2f}{pi_ns / 1e3:>10.2f}{est_ns / pi_ns:>8.2f}")
+    # the play on the command (limits.command_play_nm): the noise overlay's Theorem 3 on the 0.2 % row
+    # (raw readings, so the law alone is timed), with and without it, in lockstep; "PI" column = without
+    noisy = load_params_file(CONFIG / "noise" / "ep07_theorem3.yaml")
+    on_ns, off_ns = [], []
+    for _ in range(ROUNDS):
+        on = Loop("theorem3", "suite/noise/white_both_0p2.yaml", noisy)
+        off = Loop("theorem3", "suite/noise/white_both_0p2.yaml", {**noisy, "limits.command_play_nm": 0.0})
+        for _ in range(steps_per_run(on.cfg)):
+            off_ns.append(off.step())
+            on_ns.append(on.step())
+    on_med, off_med = statistics.median(on_ns), statistics.median(off_ns)
+    print(f"{'noise theorem3, play / none':<28}{on_med / 1e3:>10.2f}{off_med / 1e3:>10.2f}{on_med / off_med:>8.2f}")
 
 
 if __name__ == "__main__":
