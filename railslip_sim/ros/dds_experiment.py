@@ -240,12 +240,24 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     run_dir = new_run_dir(args.out, f"{values['law']}_ros")
     started = time.perf_counter()
+
+    def on_sigterm(signum, frame):  # as Ctrl-C: stop the nodes (each leaves with 0 N m), say so
+        raise KeyboardInterrupt
+
+    previous = signal.signal(signal.SIGTERM, on_sigterm)
     try:
         traces, metrics = run_ros(args.scenario, args.controller, run_dir, args.mode, args.domain_id,
                                   progress=_progress_bar, inputs=args.inputs)
+    except KeyboardInterrupt:
+        # before: SIGINT gave a traceback, SIGTERM "error: failed to create timer: the given context is not valid"
+        print(f"\ninterrupted: the nodes were stopped; the run is incomplete (its logs and bag so far in {run_dir})",
+              file=sys.stderr)
+        return 130
     except (RuntimeError, ValueError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 1
+    finally:
+        signal.signal(signal.SIGTERM, previous)
     wall = time.perf_counter() - started
     save_run(run_dir, traces, metrics, args.scenario, [args.controller], f"{values['law']} over DDS ({args.mode})",
              plots=not args.no_plots)
