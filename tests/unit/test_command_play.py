@@ -100,9 +100,9 @@ def test_width_zero_is_the_paper_law_bit_for_bit():
 @settings(max_examples=60, deadline=None)
 @given(st.lists(st.tuples(st.floats(-50.0, 200.0), st.floats(-30.0, 30.0), st.floats(-2e5, 2e5)),
                 min_size=1, max_size=30),
-       st.floats(0.0, 5e4), st.sampled_from([0.1, -0.1]))
-def test_never_past_the_limit_and_finite_whatever_the_readings(samples, width, s_d):
-    law = Theorem3(MODEL, Gains(), replace(LIMITS, command_play_nm=width))
+       st.floats(0.0, 5e4), st.sampled_from([0.1, -0.1]), st.sampled_from([0.0, 8.0]))
+def test_never_past_the_limit_and_finite_whatever_the_readings(samples, width, s_d, gain):
+    law = Theorem3(MODEL, Gains(), replace(LIMITS, command_play_nm=width, command_play_noise_gain=gain))
     for w, v, t in samples:
         out = law.step(w, v, t, s_d, DT)
         assert math.isfinite(out) and abs(out) <= LIMITS.torque_max_nm
