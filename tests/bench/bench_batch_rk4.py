@@ -110,24 +110,16 @@ def run_soa(X, U, h, n_sub, P, fv, rv, periods, dt):
                     NE[c] = P[3, c] * (1.0 + P[4, c] * math.sin(2.0 * math.pi * P[5, c] * (tt + h)))
             tables(W, V, fv, rv, fdx, rdx, TF, FF)
             stage(W, V, TN, U, NT, P, TF, FF, K[0], K[1], K[2], K[3])
-            for c in range(nc):
-                S[0, c] = W[c] + 0.5 * h * K[0, c]
-                S[1, c] = V[c] + 0.5 * h * K[1, c]
-                S[2, c] = TN[c] + 0.5 * h * K[2, c]
-            tables(S[0], S[1], fv, rv, fdx, rdx, TF, FF)
-            stage(S[0], S[1], S[2], U, NH, P, TF, FF, K[4], K[5], K[6], K[7])
-            for c in range(nc):
-                S[0, c] = W[c] + 0.5 * h * K[4, c]
-                S[1, c] = V[c] + 0.5 * h * K[5, c]
-                S[2, c] = TN[c] + 0.5 * h * K[6, c]
-            tables(S[0], S[1], fv, rv, fdx, rdx, TF, FF)
-            stage(S[0], S[1], S[2], U, NH, P, TF, FF, K[8], K[9], K[10], K[11])
-            for c in range(nc):
-                S[0, c] = W[c] + h * K[8, c]
-                S[1, c] = V[c] + h * K[9, c]
-                S[2, c] = TN[c] + h * K[10, c]
-            tables(S[0], S[1], fv, rv, fdx, rdx, TF, FF)
-            stage(S[0], S[1], S[2], U, NE, P, TF, FF, K[12], K[13], K[14], K[15])
+            for st in range(1, 4):  # k2, k3 at x + h/2 k1, x + h/2 k2 (N at t + h/2), k4 at x + h k3 (N at t + h)
+                f = 0.5 if st < 3 else 1.0  # 1.0 * h is h: the one-case code's x + h k3 exactly
+                prev = 4 * (st - 1)
+                for c in range(nc):
+                    S[0, c] = W[c] + f * h * K[prev, c]
+                    S[1, c] = V[c] + f * h * K[prev + 1, c]
+                    S[2, c] = TN[c] + f * h * K[prev + 2, c]
+                tables(S[0], S[1], fv, rv, fdx, rdx, TF, FF)
+                stage(S[0], S[1], S[2], U, NH if st < 3 else NE, P, TF, FF, K[4 * st], K[4 * st + 1], K[4 * st + 2],
+                      K[4 * st + 3])
             for c in range(nc):
                 W[c] = W[c] + h / 6.0 * (K[0, c] + 2.0 * K[4, c] + 2.0 * K[8, c] + K[12, c])
                 V[c] = V[c] + h / 6.0 * (K[1, c] + 2.0 * K[5, c] + 2.0 * K[9, c] + K[13, c])
