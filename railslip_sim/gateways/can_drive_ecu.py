@@ -84,6 +84,7 @@ class DriveEcu:
         self.rx_alive: dict[int, int] = {}
         self.rejected: dict[str, int] = defaultdict(int)
         self.accepted = [0] * n_axles  # valid command frames taken, per axle
+        self.other_cycle: list[tuple[int, int, int]] = []  # lockstep: (cycle, axle, SampleTime) refused
         self.clipped: dict[str, int] = defaultdict(int)
         self.frames_sent = 0
         self.k = 0
@@ -143,6 +144,7 @@ class DriveEcu:
         if self.mode == "lockstep" and int(values.get(SAMPLE_TIME_SIGNAL, -1)) != sample_time_us(
                 self.k * self.period_ns):
             self.rejected["not_this_cycle"] += 1  # a watchdog ramp, a late answer: not cycle k's command
+            self.other_cycle.append((self.k, axle, int(values.get(SAMPLE_TIME_SIGNAL, -1))))
             return None
         torque = float(values["TorqueCommand"])
         sig = message.get_signal_by_name("TorqueCommand")

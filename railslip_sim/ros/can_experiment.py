@@ -184,7 +184,7 @@ def run_can(scenario_path: Path, controller_path: Path, log_dir: Path, n_axles: 
             raise RuntimeError(f"drive ECU: {failure[0]}")
         stats = {"cycles": ecu.k, "wall_s": wall, "cycles_per_s": ecu.k / wall if wall else 0.0,
                  "frames_sent_by_ecu": ecu.frames_sent, "ecu_rejected": dict(ecu.rejected),
-                 "ecu_accepted": list(ecu.accepted), "gateway_not_published": dict(gateway.not_published),
+                 "ecu_accepted": list(ecu.accepted), "ecu_other_cycle": list(ecu.other_cycle), "gateway_not_published": dict(gateway.not_published),
                  "ecu_clipped": dict(ecu.clipped), "gateway_rejected": gateway.codec.rejected_total(),
                  "gateway_frames": gateway.frames_handled,
                  "gateway_us_per_frame": 1e6 * gateway.frame_handler_s / max(1, gateway.frames_handled),

@@ -275,6 +275,23 @@ def test_socketcan_vcan_runs_when_the_kernel_allows_it_and_fails_clearly_when_no
     assert "ip link add dev vcanrs0 type vcan" in proc.stderr
 
 
+def assert_each_cycle_answered_by_its_own_commands(stats, n_axles: int) -> None:
+    """Judged by counts and stamps: the ECU took exactly one command frame per axle and cycle, each
+    carrying that cycle's SampleTime, and every other frame the gateway sent was refused by its
+    stamp as an earlier cycle's (a frozen-clock watchdog frame of the controller, stamped with its
+    last answered sample, sent when a machine stall outlasts watchdog_timeout_s: the gateway
+    forwards it, the lockstep ECU must not take it; docs/gateways.md) -- none lost, none taken
+    wrongly, none from a later cycle."""
+    from railslip_msgs_py.gateways.can_codec import sample_time_us
+
+    cycles = stats["cycles"]
+    assert stats["ecu_accepted"] == [cycles] * n_axles, stats
+    assert set(stats["ecu_rejected"]) <= {"not_this_cycle"}, stats
+    assert sum(stats["commands_sent"]) == sum(stats["ecu_accepted"]) + len(stats["ecu_other_cycle"]), stats
+    for k, axle, sample_time in stats["ecu_other_cycle"]:
+        assert sample_time < sample_time_us(k * 1_000_000), (k, axle, sample_time)
+
+
 def test_closed_loop_over_virtual_can_equals_the_offline_loop_with_the_dbc_scaling(tmp_path):
     """plant (drive ECU) <-> virtual CAN <-> gateway <-> DDS <-> controller process, lockstep, 1 s
     of the Sec. 3 run: the same numbers as the offline loop whose measurements and commands pass
@@ -288,7 +305,8 @@ def test_closed_loop_over_virtual_can_equals_the_offline_loop_with_the_dbc_scali
 
     scenario, controller = REPO / "config" / "ep07_sec3.yaml", REPO / "config" / "ep07_theorem3.yaml"
     traces, metrics, stats = run_can(scenario, controller, tmp_path, domain_id=next_domain_id(), duration_s=1.0)
-    assert stats["cycles"] == 1000 and stats["gateway_rejected"] == 0 and not stats["ecu_rejected"]
+    assert stats["cycles"] == 1000 and stats["gateway_rejected"] == 0
+    assert_each_cycle_answered_by_its_own_commands(stats, 1)
     assert not any(math.isnan(x) for x in traces["torque_command_nm"])  # a command for every cycle
     cfg = load_scenario(scenario)
     cfg = build_scenario({**cfg.values, "duration_s": 1.0})
@@ -408,11 +426,7 @@ def test_four_axles_over_can_drive_one_n_joint_controller_through_wheel_speed_ef
     traces, _, stats = run_can(scenario, controller, tmp_path, n_axles=4, domain_id=next_domain_id(),
                                duration_s=cycles * 1e-3, layout="n_axle", transient_s=0.0)
     assert stats["cycles"] == cycles and stats["gateway_rejected"] == 0
-    # every axle answered every cycle with that cycle's stamp: the ECU took one frame per axle and cycle,
-    # refused none (a stale stamp would be `not_this_cycle`), and the gateway sent exactly those
-    assert stats["ecu_accepted"] == [cycles] * 4, stats
-    assert stats["ecu_rejected"] == {}, stats
-    assert stats["commands_sent"] == [cycles] * 4, stats
+    assert_each_cycle_answered_by_its_own_commands(stats, 4)  # every axle, every cycle, its own stamp
     assert not any(k.startswith("effort_unavailable") for k in stats["gateway_not_published"]), stats
     applied = np.array(stats["ecu_commands"])
     assert applied.shape == (cycles - 1, 4) and np.all(applied == applied[:, :1])  # four identical axles
