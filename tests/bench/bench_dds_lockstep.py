@@ -355,6 +355,22 @@ def floor_loop(domain: int, samples: int, plant_sched: str, echo_sched: str, dma
         _end(echo)
 
 
+def timer_floor(samples: int, sched: tuple[str, str], dma: int, timeout_s: float = 120.0) -> list[str]:
+    """realtime_floor.py ``timer`` on both CPUs at once (``sched``: "PRIORITY:CPU" for each): their lines."""
+    script = str(REPO / "tests/bench/realtime_floor.py")
+    procs = [subprocess.Popen([sys.executable, script, "timer", "--samples", str(samples), "--dma", str(dma)]
+                              + (["--sched", s] if s else []), env=_env(0), stdout=subprocess.PIPE,
+                              stderr=subprocess.STDOUT, text=True) for s in sched]
+    out = []
+    for proc in procs:
+        try:
+            out.append(proc.communicate(timeout=timeout_s)[0].strip())
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            out.append("timer floor: timeout")
+    return out
+
+
 def floor_account(trace: Path, period_ns: int = 1_000_000) -> str:
     """The floor's misses: per missed sample the hop to the echo, the echo's answer and the hop back."""
     import numpy as np
@@ -583,6 +599,10 @@ def main() -> int:
                       "floor", True, fifo_pin_dma),
                      (f"floor: bare ping-pong ({span} s), SCHED_FIFO 50 + pinned", None, "floor", False, fifo_pin),
                      (f"floor: bare ping-pong ({span} s), default scheduling", None, "floor", False, default)]
+            runs += [(f"floor: timer alone, no DDS ({span} s, one per CPU), SCHED_FIFO 50 + pinned + "
+                      "cpu_dma_latency 0", None, "timer", False, fifo_pin_dma),
+                     (f"floor: timer alone, no DDS ({span} s, one per CPU), SCHED_FIFO 50 + pinned + "
+                      "cpu_dma_latency 0, CPU hog", None, "timer", True, fifo_pin_dma)]
             if args.realtime_rows:
                 runs = [run for run in runs if any(key in run[0] for key in args.realtime_rows.split(","))]
             # --realtime-repeat N: the rows N times, interleaved, every other pass in reverse order
@@ -595,6 +615,10 @@ def main() -> int:
                     trace.mkdir(parents=True, exist_ok=True)
                 hog_proc = subprocess.Popen([sys.executable, "-c", "while True: pass"]) if hog else None
                 try:
+                    if inputs == "timer":
+                        for line in timer_floor(10_000 if args.quick else 30_000, (ctl_args, sim_args), dma[0]):
+                            print(f"realtime 1 kHz, {name}: {line}", flush=True)
+                        continue
                     if scenario is None:
                         log = floor_loop(next(domains), 10_000 if args.quick else 30_000, ctl_args, sim_args, dma[0],
                                          trace=trace)

@@ -14,7 +14,10 @@ with the simulator's own rule (:class:`railslip_control.runtime.realtime.LoopSta
 time = the command with the sample's stamp came before the next tick). Its ``realtime: ...``
 line has the simulator's format, so bench_dds_lockstep.py reads both alike.
 
-``--trace PATH`` (both roles): per sample the CLOCK_MONOTONIC times (one clock for both
+``timer``: no DDS, a thread with the same options sleeping to the 1 kHz grid; how late it wakes
+is the kernel's and the VM's share of any miss (run one per CPU, at once).
+
+``--trace PATH`` (plant, echo): per sample the CLOCK_MONOTONIC times (one clock for both
 processes) of publish / take / answer / answer received, written at the end (.npz), for the
 account of the misses (bench_dds_lockstep.py ``--realtime-trace``).
 
@@ -170,15 +173,44 @@ def echo(args) -> int:
     return 0
 
 
+def timer(args) -> int:
+    """The floor under the floor: no DDS at all. One thread with the same real-time options sleeps
+    to an absolute 1 kHz grid (the plant's wait, as ``clock_nanosleep``) for ``--samples``
+    periods and prints how late it woke: what the kernel and the VM give any 1 kHz loop here."""
+    import numpy as np
+
+    from railslip_control.runtime.realtime import apply_scheduling, hold_cpu_latency
+    from railslip_msgs_py.ros.hot_path import TIMER_SLACK_NS, set_timer_slack_ns
+
+    prio, cpu = (int(x) for x in args.sched.split(":")) if args.sched else (0, -1)
+    applied = apply_scheduling(prio, cpu)
+    _fd = hold_cpu_latency(args.dma)
+    set_timer_slack_ns(TIMER_SLACK_NS)
+    late_ns = np.zeros(args.samples, np.int64)
+    next_ns = time.monotonic_ns() + 1_000_000
+    for k in range(args.samples):
+        left = next_ns - time.monotonic_ns()
+        if left > 0:
+            time.sleep(left * 1e-9)
+        late_ns[k] = time.monotonic_ns() - next_ns
+        next_ns += 1_000_000
+    late = late_ns / 1e3
+    print(f"timer floor: {', '.join(applied) or 'default scheduling'}; {args.samples} wake-ups, lateness p50 "
+          f"{np.percentile(late, 50):.0f} us p99 {np.percentile(late, 99):.0f} us p99.9 {np.percentile(late, 99.9):.0f} us "
+          f"max {late.max():.0f} us; later than 0.3 ms: {np.mean(late > 300) * 100:.2f} %, "
+          f"later than 0.5 ms: {np.mean(late > 500) * 100:.2f} %", flush=True)
+    return 0
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("role", choices=("plant", "echo"))
+    parser.add_argument("role", choices=("plant", "echo", "timer"))
     parser.add_argument("--samples", type=int, default=30_000, help="plant: samples at 1 kHz")
     parser.add_argument("--sched", default="", help="PRIORITY:CPU (SCHED_FIFO priority, 0 = off; CPU, -1 = off)")
     parser.add_argument("--dma", type=int, default=-1, help="CPU wake-up latency request [us] (-1 = off)")
     parser.add_argument("--trace", default="", help="write the per-sample times to this .npz at the end")
     args = parser.parse_args(argv)
-    return plant(args) if args.role == "plant" else echo(args)
+    return {"plant": plant, "echo": echo, "timer": timer}[args.role](args)
 
 
 if __name__ == "__main__":
