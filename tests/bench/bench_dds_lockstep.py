@@ -210,7 +210,9 @@ print("LATENCY " + " ".join(f"{q:g}:{np.percentile(lat, q):.3f}" for q in (50, 9
 
 
 def _env(domain: int) -> dict:
-    return dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
+    # RAILSLIP_BENCH_DISCOVERY_RANGE: another range for an A/B run (e.g. SUBNET with a UDP-only Fast DDS profile)
+    return dict(os.environ, ROS_DOMAIN_ID=str(domain),
+                ROS_AUTOMATIC_DISCOVERY_RANGE=os.environ.get("RAILSLIP_BENCH_DISCOVERY_RANGE", "LOCALHOST"),
                 PYTHONPATH=str(REPO), PYTHONUNBUFFERED="1")
 
 
@@ -502,7 +504,8 @@ def main() -> int:
     parser.add_argument("--rounds", type=int, default=None, help="ping-pong + lockstep rounds (default 3, quick 1)")
     parser.add_argument("--domains", default="51-60", help="ROS domains to use, FIRST-LAST")
     parser.add_argument("--realtime-rows", default="", help="only the real-time rows whose name holds one of these "
-                        "comma-separated words (e.g. 'pinned,hog')")
+                        "comma-separated words (e.g. 'pinned,hog'; separated by '|' when a word holds a comma; "
+                        "a word ending in '$': the name ends with it)")
     parser.add_argument("--realtime-repeat", type=int, default=1, help="run the real-time rows this many times, "
                         "interleaved (every other pass in reverse order)")
     parser.add_argument("--realtime-trace", default="", help="a folder: trace the real-time runs "
@@ -604,7 +607,9 @@ def main() -> int:
                      (f"floor: timer alone, no DDS ({span} s, one per CPU), SCHED_FIFO 50 + pinned + "
                       "cpu_dma_latency 0, CPU hog", None, "timer", True, fifo_pin_dma)]
             if args.realtime_rows:
-                runs = [run for run in runs if any(key in run[0] for key in args.realtime_rows.split(","))]
+                keys = [k for k in args.realtime_rows.split("|" if "|" in args.realtime_rows else ",") if k]
+                runs = [run for run in runs if any(run[0].endswith(key[:-1]) if key.endswith("$") else key in run[0]
+                                                   for key in keys)]
             # --realtime-repeat N: the rows N times, interleaved, every other pass in reverse order
             runs = [run for i in range(args.realtime_repeat) for run in (runs if i % 2 == 0 else runs[::-1])]
             figures: dict[str, list[dict]] = {}

@@ -146,6 +146,7 @@ def echo(args) -> int:
     take_ns = np.zeros(size, np.int64)  # per sample k: taken, answered
     answer_ns = np.zeros(size, np.int64)
     count = [0]
+    top = [0]  # 1 + the highest sample index taken (KEEP_LAST drops samples a stalled echo never took)
 
     def on_drive_state(msg) -> None:
         taken = time.monotonic_ns()
@@ -154,6 +155,7 @@ def echo(args) -> int:
         k = stamp // 1_000_000
         if 0 <= k < size:
             take_ns[k], answer_ns[k] = taken, time.monotonic_ns()
+            top[0] = max(top[0], k + 1)
         count[0] += 1
         if count[0] % STATE_EVERY == 0:
             state_pub.publish(C.set_stamp(state, stamp))
@@ -169,7 +171,7 @@ def echo(args) -> int:
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     if args.trace:
-        np.savez(args.trace, take_ns=take_ns[:max(count[0], 1) + 64], answer_ns=answer_ns[:max(count[0], 1) + 64])
+        np.savez(args.trace, take_ns=take_ns[:top[0]], answer_ns=answer_ns[:top[0]])
     return 0
 
 

@@ -127,8 +127,35 @@ def run_simulator(argv: list[str]) -> int:
     return M.main()
 
 
+def _experiments() -> None:
+    """Bench-only switches for A/B runs (environment): RAILSLIP_BENCH_MLOCK=1 locks the process's
+    memory (mlockall current + future) before the node starts."""
+    if os.environ.get("RAILSLIP_BENCH_MLOCK") == "1":
+        import ctypes
+
+        libc = ctypes.CDLL(None, use_errno=True)
+        if libc.mlockall(1 | 2) != 0:  # MCL_CURRENT | MCL_FUTURE
+            raise SystemExit(f"mlockall failed: {os.strerror(ctypes.get_errno())}")
+        print("mlockall: current and future pages locked", flush=True)
+    if os.environ.get("RAILSLIP_BENCH_MAIN_BOOST") == "1":  # the node's thread one FIFO priority above its middleware's
+        from railslip_control.runtime import realtime as R
+
+        inner = R.apply_scheduling
+
+        def apply_scheduling(fifo_priority: int = 0, cpu: int = -1) -> list[str]:
+            applied = inner(fifo_priority, cpu)
+            if fifo_priority:
+                os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(fifo_priority + 1))
+                applied.append(f"this thread at {fifo_priority + 1}")
+            return applied
+
+        R.apply_scheduling = apply_scheduling
+
+
 def main() -> int:
     import numpy as np
+
+    _experiments()
 
     role, out, argv = sys.argv[1], sys.argv[2], sys.argv[3:]
     try:

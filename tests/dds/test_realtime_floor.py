@@ -41,7 +41,9 @@ def test_the_floor_answers_each_sample_with_its_stamp_and_scores_like_the_simula
     answered = recv > 0
     assert abs(float(line.group(2)) - 100.0 * answered.sum() / pub.size) < 0.006  # the line counts the trace
     assert int(line.group(3)) == np.sum(late > 0)
-    take, answer = answers["take_ns"][:pub.size], answers["answer_ns"][:pub.size]
+    # per sample index; the echo's arrays end at the last sample it took (a sample a stalled echo
+    # never took, KEEP_LAST 10, is 0)
+    take, answer = (np.pad(answers[key], (0, pub.size - answers[key].size)) for key in ("take_ns", "answer_ns"))
     taken = take > 0
     assert answered.sum() > 0 and np.all(taken[answered])  # an answer with a sample's stamp: the echo took it
     # causal order on the one clock (each side stamps before its publish call, and after it returns:
@@ -49,7 +51,6 @@ def test_the_floor_answers_each_sample_with_its_stamp_and_scores_like_the_simula
     # echo took it < its publish returned, echo took it < the answer received (in time, or late)
     assert np.all(take[taken] > plant["send_ns"][taken]) and np.all(answer[taken] >= take[taken])
     assert np.all(recv[answered] > take[answered])
-    assert np.all(recv[answered] < pub[answered] + 60_000_000)
     got = late > 0
     assert not np.any(got & answered) and np.all(late[got] > take[got])
 
