@@ -127,13 +127,10 @@ def xi_f_slip(
     r2_j, neg_r_j, _ = model.inertia_terms  # R^2/J, -R/J
     inv_v = 1.0 / v_m_s
     s1_m = (s + 1.0) / model.mass_kg  # (s+1)/M
-    f_f0 = v_m_s * (model.resistance_linear_n_s_m + model.resistance_quadratic_n_s2_m2 * abs(v_m_s))
-    if model.resistance_constant_n and v_m_s != 0.0:  # F_f0(v) of (8), written out as resistance_force0
-        f_f0 += math.copysign(model.resistance_constant_n, v_m_s)
     return (
         -inv_v * (r2_j + s1_m) * model.n0 * model.adhesion.mu(s),  # mu_0(s) of (8)
         neg_r_j * inv_v * (model.friction_coeff_nm_s_rad * omega_rad_s),  # T_f0(omega) of (8), written out
-        s1_m * inv_v * f_f0,
+        s1_m * inv_v * model.resistance_force0(v_m_s),
     )
 
 
@@ -147,13 +144,10 @@ def xi_f_slip_velocity(
     mu_0 still needs the slip s, so (48) too is only meaningful inside the velocity band.
     """
     _, neg_r_j, neg_r2_j_1_m = model.inertia_terms  # -R/J, -R^2/J - 1/M
-    f_f0 = v_m_s * (model.resistance_linear_n_s_m + model.resistance_quadratic_n_s2_m2 * abs(v_m_s))
-    if model.resistance_constant_n and v_m_s != 0.0:  # F_f0(v) of (8), written out as resistance_force0
-        f_f0 += math.copysign(model.resistance_constant_n, v_m_s)
     return (
         neg_r2_j_1_m * model.n0 * model.adhesion.mu(s),  # mu_0(s) of (8)
         neg_r_j * (model.friction_coeff_nm_s_rad * omega_rad_s),  # T_f0(omega) of (8), written out
-        f_f0 / model.mass_kg,
+        model.resistance_force0(v_m_s) / model.mass_kg,
     )
 
 
