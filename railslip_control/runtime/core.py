@@ -280,7 +280,8 @@ class ControllerCore:
             torque_nm = self.current_map.torque_nm(current.value, current.extra) if current else math.nan
         if not self.enabled:
             return [self._hold(t_ns, "disabled", dt_s, torque_nm)]
-        self.stale_reasons = self.monitor.stale(t_ns) + (self._demand_stale(t_ns) if self.demand_topic else [])
+        self.stale_reasons = self.monitor.stale(t_ns) + (self._demand_stale(t_ns) if self.demand_topic else []) + (
+            self._desired_slip_stale(t_ns) if DESIRED_SLIP in self.monitor.optional else [])
         if self.stale_reasons:
             return [self._hold(t_ns, "stale_input", dt_s, torque_nm)]
         # an optional input (desired_slip, traction_demand) whose newest sample was rejected holds the
@@ -409,6 +410,17 @@ class ControllerCore:
             return None
         d = self.monitor.latest[TRACTION_DEMAND].value if self.demand_topic else float(self.values["demand.torque_nm"])
         return demand_window(d, self.law.limits.torque_max_nm, s_d < 0.0)
+
+    def _desired_slip_stale(self, t_ns: int) -> list[str]:
+        """An optional desired_slip that came and then went stale (older than stale_after_s against
+        the trigger): the step is held. The s_d parameter stands in only while no desired_slip ever
+        came; before, a stream that stopped while braking (s_d -0.1) fell back to the parameter's
+        +0.1 after stale_after_s: traction while braking."""
+        sample = self.monitor.latest.get(DESIRED_SLIP)
+        if sample is None or t_ns - sample.stamp_ns <= self.monitor.stale_after_ns:
+            return []
+        return [f"{DESIRED_SLIP}: {(t_ns - sample.stamp_ns) / 1e6:.1f} ms old (the s_d parameter stands in only "
+                "while no desired_slip came)"]
 
     def _demand_stale(self, t_ns: int) -> list[str]:
         """Why the traction_demand cannot be used for the step at ``t_ns`` (none yet, older than

@@ -396,7 +396,9 @@ def test_a_rejected_optional_desired_slip_ramps_to_zero_instead_of_falling_back_
     outs = []
     for k in range(200, 300):
         outs += sample(k, bad)
-    assert {o.status for o in outs} == {"invalid_input"}
+    # rejected, then (its last good sample older than stale_after_s) stale: held either way
+    assert {o.status for o in outs[:20]} == {"invalid_input"} and {o.status for o in outs} <= {
+        "invalid_input", "stale_input"}
     torques = [o.command_nm for o in outs]
     assert all(t <= 0.0 for t in torques), "never traction while the braking s_d is rejected"
     assert all(abs(b) <= abs(a) for a, b in zip(torques, torques[1:])) and abs(torques[-1]) < abs(braking)
@@ -428,3 +430,26 @@ def test_every_live_update_the_table_accepts_is_stepped_without_an_error():
         assert outs and all(math.isfinite(o.command_nm) and abs(o.command_nm) <= T_MAX for o in outs), (name, x)
     assert accepted > 150
     assert ControllerCore({**base, "start_enabled": True}).update({"peak_seeking.s_min": 1.0})
+
+
+def test_an_optional_desired_slip_that_stops_ramps_to_zero_instead_of_falling_back_to_the_parameter():
+    """desired_slip optional: the s_d parameter stands in only while none ever came. A gateway that
+    sent s_d = -0.1 (braking) and stops: once its last s_d is older than stale_after_s the step is
+    held (stale_input) and the command ramps towards 0, never to the parameter's +0.1. Before, it
+    fell back to +0.1 after stale_after_s (20 ms): +80 kN m of traction while braking."""
+    core = core_for("theorem3", **{"s_d": 0.1})
+    for k in range(1, 200):
+        core.offer(DESIRED_SLIP, Sample(k * MS, -0.1, 0.0))
+        feed(core, k, omega=15.2, v=10.0, i_q=-600.0)
+    braking = core.applied_nm
+    assert braking < 0.0
+    outs = []
+    for k in range(200, 400):  # no desired_slip any more
+        outs += feed(core, k, omega=15.2, v=10.0, i_q=-600.0)
+    torques = [o.command_nm for o in outs]
+    assert all(t <= 0.0 for t in torques), "never traction once the braking s_d stopped"
+    assert {o.status for o in outs[25:]} == {"stale_input"}
+    assert all(abs(b) <= abs(a) for a, b in zip(torques[25:], torques[26:])) and abs(torques[-1]) < abs(braking)
+    # a controller that never got a desired_slip tracks the parameter, as before
+    plain = core_for("theorem3", **{"s_d": 0.1})
+    assert {o.status for o in steps(plain, 1, 300)[-50:]} <= set(TRACKING)
