@@ -29,7 +29,12 @@ counted as lost and the ping-pong gives up after 5):
   (``python3 -c 'while True: pass'``), lean with both nodes under SCHED_FIFO 50
   (``realtime.sched_fifo_priority``; needs the privilege), with and without the hog. The
   simulator measures answered %, sample->command latency, its own tick lateness and the slip
-  RMS error.
+  RMS error. Beside them the floor (tests/bench/realtime_floor.py): ``floor: bare ping-pong``,
+  the same messages, QoS and real-time options in the same two-process arrangement with nothing
+  but an echo, scored by the same rule; ``floor: timer alone``, no DDS, one thread per CPU
+  sleeping to the 1 kHz grid. ``--realtime-repeat N`` interleaves N passes; ``--realtime-trace
+  DIR`` runs the nodes under tests/bench/realtime_trace.py's probes and prints, per run, where
+  each miss was lost and what ran around it.
 - ``stalls``: N lockstep Sec. 3 runs (drive_state) while another thread stops the controller or
   the simulator at random for 50-500 ms (SIGSTOP/SIGCONT); each run's traces against the offline
   loop at 1e-9.
