@@ -38,8 +38,10 @@ from railslip_control.laws.settings import Gains, Limits
 from railslip_control.laws.torque_loops import CommandFilter, SecondOrderCommandFilter
 from railslip_control.models.nominal_models import NominalModel, slip
 
-LOCK_LOOKAHEAD_S = 0.05  # braking safety: how far ahead the wheel speed is predicted [s]
-LOCK_RATE_FILTER_S = 0.005  # time constant of the filtered wheel-speed rate it uses [s]
+LOCK_RATE_FILTER_S = 0.005  # braking safety: time constant of the filtered wheel-speed rate it uses [s]
+LOCK_COUNTER_GAIN = 10.0  # braking safety: the counter-torque is this x the braking torque T_N (at most T_max)
+LOCK_ENVELOPE = 0.9  # braking safety: a braking command keeps the counter-torque's worst fall within this x omega
+LOCK_ENVELOPE_ITERATIONS = 40  # bisection steps for that limit (stops at 1 N m)
 K_SCHEDULE_MAX = 4.0  # the speed-scheduled K (Gains.k_reference_speed_m_s) stays within this x K
 COMMAND_LOWPASS_BOUND = 10.0  # the command low-pass's state is kept within this x torque_max_nm
 COMMAND_PLAY_NOISE_WINDOW_S = 0.02  # time constant of the play's running mean of |second difference| [s]
@@ -59,6 +61,29 @@ SATURATED = "saturated"
 BELOW_BAND = "below_band"
 ABOVE_BAND = "above_band"
 INVALID_INPUT = "invalid_input"
+
+
+def counter_drop_rad_s(braking_nm: float, carried_nm: float, lag_s: float, torque_max_nm: float,
+                       inertia_kg_m2: float) -> float:
+    """How far the wheel speed falls [rad/s] while the braking safety's counter-torque undoes a
+    braking torque B = ``braking_nm`` through the drive's first-order lag tau (5), if the rail
+    carries only ``carried_nm`` (c) of it meanwhile: (1/J) int max(0, T_N(t) - c) dt. The
+    counter-torque is T_max down to B_1 = T_max / G, then G |T_N| (G = LOCK_COUNTER_GAIN), so
+    T_N falls as (T_max + B) e^(-t/tau) - T_max, then as B_1 e^(-(1 + G) t/tau), which gives
+    tau [(B - B_e) - (T_max + c) ln((T_max + B)/(T_max + B_e))] with B_e = max(B_1, c), plus
+    tau/(1 + G) [(B_s - c) - c ln(B_s / c)] with B_s = min(B, B_1) while c < B_1."""
+    b, c, t_max, g = braking_nm, max(carried_nm, 0.0), torque_max_nm, LOCK_COUNTER_GAIN
+    if b <= c or lag_s <= 0.0:
+        return 0.0
+    b1 = t_max / g
+    area = 0.0
+    if b > b1:
+        b_e = max(b1, c)
+        area += (b - b_e) - (t_max + c) * math.log((t_max + b) / (t_max + b_e))
+    if c < b1:
+        b_s = min(b, b1)
+        area += ((b_s - c) - (c * math.log(b_s / c) if c > 0.0 else 0.0)) / (1.0 + g)
+    return lag_s * area / inertia_kg_m2
 
 
 class SlipLaw:
@@ -93,7 +118,8 @@ class SlipLaw:
         self.reset()
 
     def reset(self) -> None:
-        self.command_nm = 0.0
+        self.command_nm = 0.0  # the law's own command (before the braking safety)
+        self.output_nm = 0.0  # what left the law (after the braking safety); callers that apply another torque set it
         self.status = BELOW_BAND
         self.s = math.nan
         self.s_d = math.nan
@@ -115,10 +141,10 @@ class SlipLaw:
     def retune(self, model: NominalModel, settings, limits: Limits) -> None:
         """New settings from the next step on. The default (baselines): start the law afresh
         with them and carry on from the current command and status, as a new instance would."""
-        command, status = self.command_nm, self.status
+        command, output, status = self.command_nm, self.output_nm, self.status
         self.model, self.settings, self.limits = model, settings, limits
         self.reset()
-        self.command_nm, self.status = command, status
+        self.command_nm, self.output_nm, self.status = command, output, status
 
     def adaptive_state(self) -> tuple[float, float, float, float, float, float]:
         """(filter state [N m], c_mu, c_f1, c_f2, a_1, a_2) for controller_state; NaN for laws
@@ -134,7 +160,7 @@ class SlipLaw:
         status = self._guard(omega_rad_s, v_m_s, torque_nm, s_d, dt_s, (accel_m_s2, s_d_rate_1_s))
         if status is not None:
             self._leave_band()
-            return self._brake_safety(self._ramp(status, s_d, dt_s), omega_rad_s, v_m_s, torque_nm, s_d)
+            return self._brake_safety(self._ramp(status, s_d, dt_s), self._watched(omega_rad_s), v_m_s, torque_nm, s_d)
         try:
             raw = self._track(omega_rad_s, v_m_s, torque_nm, s_d, dt_s, accel_m_s2, s_d_rate_1_s)
         except ArithmeticError:  # finite but absurd inputs (omega = 1e160 squared): never raise
@@ -155,7 +181,17 @@ class SlipLaw:
         self.command_nm = t_z
         self.status = SATURATED if saturated else TRACKING
         self._in_band = True
-        return self._brake_safety(t_z, omega_rad_s, v_m_s, torque_nm, s_d)
+        return self._brake_safety(t_z, self._watched(omega_rad_s), v_m_s, torque_nm, s_d)
+
+    #: Set by the caller for one step (the runner, ControllerCore): the measured wheel speed [rad/s]
+    #: the braking safety watches. A law's omega comes from the estimation stage, whose innovation
+    #: gate may take a wheel falling into lock for an outlier and hold its estimate (seen: the
+    #: estimate at 3.5 rad/s while the wheel turned backwards at -6 rad/s). None: the law's omega.
+    safety_wheel_speed_rad_s: float | None = None
+
+    def _watched(self, omega_rad_s: float) -> float:
+        watched = self.safety_wheel_speed_rad_s
+        return omega_rad_s if watched is None else watched
 
     # -- braking safety, shared by every law (beyond the paper, issue 14) ----------------------------
     def _taper(self, t_z: float, v_m_s: float, s_d: float) -> float:
@@ -173,11 +209,23 @@ class SlipLaw:
 
     def _brake_safety(self, t_z: float, omega_rad_s: float, v_m_s: float, torque_nm: float,
                       s_d: float) -> float:
-        """Never turn the wheel against the motion: braking with the wheel speed predicted
-        ``LOCK_LOOKAHEAD_S`` ahead (from its filtered rate) below (1 - lock_slip) |v| / R replaces
-        the command by a counter-torque 10 |T_N| (at most T_max) against the braking torque, which
-        brings T_N towards 0 and stops at 0 (the lag (5) needs tens of ms to undo a braking
-        torque, and a wheel past the peak locks in about as long at low speed)."""
+        """Never turn the wheel against the motion (beyond the paper, issue 14); the last stage of
+        every law's step while braking. It limits what leaves the law (``output_nm``) and leaves the
+        law's own ``command_nm`` as the law made it. With the braking torque B = |T_N|, the wheel
+        speed omega in the direction of travel, its filtered rate, the drive's lag tau =
+        ``limits.drive_lag_s`` and c = ``limits.lock_adhesion_fraction`` x the torque the rail
+        carries now (B + J d omega/dt):
+
+        - the counter-torque (LOCK_COUNTER_GAIN |T_N|, at most T_max, against the braking torque;
+          it brings T_N towards 0 and stops at 0) replaces the command when the wheel is, or is
+          predicted to be, slower than (1 - lock_slip) |v| / R, the prediction looking ahead by the
+          time the counter-torque needs to undo B through the lag, tau ln(1 + B / T_max) (plus
+          the rate filter's delay and one sample); or when the wheel's fall while the counter-torque
+          undid B (:func:`counter_drop_rad_s`, the rail carrying c) would exceed omega, i.e. the
+          wheel would turn backwards before B is undone;
+        - otherwise a braking command is limited so that T_N after this sample (through the lag)
+          keeps that fall within LOCK_ENVELOPE x omega: the counter-torque, if needed from the next
+          sample on, can always stop the wheel's fall before it turns backwards."""
         lim = self.limits
         finite = math.isfinite(omega_rad_s) and math.isfinite(v_m_s)
         rate = self._omega_rate
@@ -188,28 +236,52 @@ class SlipLaw:
         self._omega_rate = rate if finite else math.nan
         if lim.lock_slip <= 0.0 or not finite or v_m_s == 0.0 or s_d >= 0.0:
             self.lock_release = False
+            self.output_nm = t_z
             return t_z
         direction = 1.0 if v_m_s > 0.0 else -1.0
-        ahead = omega_rad_s + (min(rate, 0.0) if direction > 0.0 else max(rate, 0.0)) * LOCK_LOOKAHEAD_S \
-            if math.isfinite(rate) else omega_rad_s
-        floor = (1.0 - lim.lock_slip) * abs(v_m_s)
-        r = self.model.wheel_radius_m
-        if omega_rad_s * direction * r >= floor and ahead * direction * r >= floor:
-            self.lock_release = False
-            return t_z
         braking_nm = max(0.0, -direction * torque_nm) if math.isfinite(torque_nm) else 0.0
-        t_z = direction * min(lim.torque_max_nm, 10.0 * braking_nm)
-        self.lock_release = True
-        self.command_nm = t_z
+        speed = omega_rad_s * direction  # the wheel speed in the direction of travel [rad/s]
+        t_max, lag, inertia = lim.torque_max_nm, lim.drive_lag_s, self.model.wheel_inertia_kg_m2
+        ahead, carried = speed, 0.0
+        if math.isfinite(rate):
+            decel = min(rate * direction, 0.0)
+            ahead = speed + decel * (lag * math.log1p(braking_nm / t_max) + LOCK_RATE_FILTER_S + self._dt_s)
+            carried = lim.lock_adhesion_fraction * max(0.0, braking_nm + inertia * rate * direction)
+        floor = (1.0 - lim.lock_slip) * abs(v_m_s) / self.model.wheel_radius_m
+        if (speed < floor or ahead < floor
+                or counter_drop_rad_s(braking_nm, carried, lag, t_max, inertia) > max(speed, 0.0)):
+            t_z = direction * min(t_max, LOCK_COUNTER_GAIN * braking_nm)
+            self.lock_release = True
+            self.output_nm = t_z
+            return t_z
+        self.lock_release = False
+        want = -direction * t_z  # the braking torque asked for
+        if want > braking_nm and lag > 0.0 and self._dt_s > 0.0:
+            follow = -math.expm1(-self._dt_s / lag)  # T_N moves this fraction of the way to the command in a sample
+            budget = LOCK_ENVELOPE * speed
+            if counter_drop_rad_s(braking_nm + (want - braking_nm) * follow, carried, lag, t_max, inertia) > budget:
+                lo, hi = braking_nm, want  # the largest T_N after this sample within the budget
+                if counter_drop_rad_s(lo, carried, lag, t_max, inertia) > budget:
+                    hi = lo
+                for _ in range(LOCK_ENVELOPE_ITERATIONS):
+                    if hi - lo <= 1.0:
+                        break
+                    mid = 0.5 * (lo + hi)
+                    if counter_drop_rad_s(mid, carried, lag, t_max, inertia) <= budget:
+                        lo = mid
+                    else:
+                        hi = mid
+                t_z = -direction * max(0.0, braking_nm + (lo - braking_nm) / follow)
+        self.output_nm = t_z
         return t_z
 
     def _restart(self, s_d: float, dt_s: float) -> float:
         """Beyond the paper: a sample drove the law's arithmetic out of range (an overflow, a
         non-finite command or state). Start the law's state afresh (theta_f = 1, a = 1), keep the
         command and ramp it to 0 like any invalid input; ``restarts`` counts these."""
-        command = self.command_nm
+        command, output = self.command_nm, self.output_nm
         self.reset()
-        self.command_nm = command
+        self.command_nm, self.output_nm = command, output
         self.restarts += 1
         return self._ramp(INVALID_INPUT, s_d, dt_s)
 
@@ -309,8 +381,8 @@ class SlipLaw:
             if s_d < 0.0 and lim.handover_speed_m_s > lim.v_min_m_s:  # braking: hold against the motion
                 target = -math.copysign(max(lim.guard_torque_nm, lim.holding_torque_nm), self._direction)
         step = lim.torque_ramp_nm_s * (dt_s if math.isfinite(dt_s) and dt_s > 0.0 else 0.0)
-        delta = min(max(target - self.command_nm, -step), step)
-        self.command_nm += delta
+        delta = min(max(target - self.output_nm, -step), step)  # from what the drive was told: bumpless
+        self.command_nm = self.output_nm = self.output_nm + delta
         self.status = status
         self._in_band = False
         self._command_lp = math.nan

@@ -69,10 +69,8 @@ class ReadhesionTorqueReduction(SlipLaw):
         slip_accel = 0.0 if math.isnan(self.last_slip_velocity) else (v_s - self.last_slip_velocity) / dt_s
         self.last_slip_velocity = v_s
         excessive = sign * s > abs(s_d) + st.slip_threshold or sign * slip_accel > st.accel_threshold_m_s2
-        command = self.command_nm if self._in_band else torque_nm
-        # a torque reduction lies between 0 and the demand: never on the other side of 0 (after the
-        # braking safety's counter-torque, which releases a locking wheel, it restarts from 0)
-        command = sign * max(0.0, sign * command)
+        command = self.command_nm if self._in_band else torque_nm  # its own command, never the braking safety's
+        command = sign * max(0.0, sign * command)  # a torque reduction lies between 0 and the demand
         if excessive and self.hold_left_s <= 0.0:
             command *= st.cut_fraction
             self.hold_left_s = st.hold_s

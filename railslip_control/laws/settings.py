@@ -176,6 +176,16 @@ class Limits:
         c [-]: 0 (default) keeps the play's width at command_play_nm; > 0 makes it
         min(command_play_nm, c m), m the running mean of the command's |second difference| (its
         noise; ~0 on a smooth command), so there is no play without noise.
+    drive_lag_s : float
+        The drive's torque lag tau [s] of (5) the braking safety plans with: it predicts the wheel
+        speed over the time the counter-torque needs to undo the braking torque through that lag,
+        tau ln(1 + |T_N| / torque_max_nm). Set it to the drive's lag or above (a longer one acts
+        earlier). Beyond the paper (issue 14).
+    lock_adhesion_fraction : float
+        The fraction of the torque the rail carries now that the braking safety counts on while a
+        wheel locks (the adhesion curve's value at a locked wheel over its present value: for
+        (59) with kappa = 2, 2 s_max/(1 + s_max^2) of the peak, 0.12-0.19 for s_max 0.06-0.096).
+        0 assumes a rail that carries nothing (safe on any rail, brakes less at low speed).
     """
 
     torque_max_nm: float = 80_000.0
@@ -188,12 +198,16 @@ class Limits:
     lock_slip: float = 0.5
     command_play_nm: float = 0.0
     command_play_noise_gain: float = 0.0
+    drive_lag_s: float = 0.3
+    lock_adhesion_fraction: float = 0.15
 
     def __post_init__(self) -> None:
         check_positive(self, ("torque_max_nm", "v_min_m_s", "v_max_m_s", "torque_ramp_nm_s"))
         check_positive(self, ("guard_torque_nm", "handover_speed_m_s", "holding_torque_nm", "lock_slip",
-                              "command_play_nm", "command_play_noise_gain"),
+                              "command_play_nm", "command_play_noise_gain", "drive_lag_s", "lock_adhesion_fraction"),
                        allow_zero=True)
+        if self.lock_adhesion_fraction > 1.0:
+            raise ValueError("Limits.lock_adhesion_fraction must be <= 1")
         if self.lock_slip >= 1.0:
             raise ValueError("Limits.lock_slip must be < 1 (1 is a locked wheel)")
         if self.holding_torque_nm > self.torque_max_nm:

@@ -182,7 +182,7 @@ class ControllerCore:
     def force_zero(self) -> None:
         """The node has published 0 N m on its own (cleanup, shutdown): carry on from there."""
         self.applied_nm = 0.0
-        self.law.command_nm = 0.0
+        self.law.command_nm = self.law.output_nm = 0.0
 
     # -- samples --------------------------------------------------------------------------------
     def reject(self, topic: str, reason: str, stamp_ns: int | None = None,
@@ -331,7 +331,7 @@ class ControllerCore:
         accel = latest.get(VEHICLE_ACCELERATION)
         omega, v, accel_m_s2 = self.estimator.step(trigger.value, latest[VEHICLE_VELOCITY].value,
                                                    accel.value if accel else math.nan, torque_nm, dt_s)
-        return {"omega_rad_s": omega, "v_m_s": v, "torque_nm": torque_nm,
+        return {"omega_rad_s": omega, "v_m_s": v, "torque_nm": torque_nm, "omega_measured_rad_s": trigger.value,
                 "s_d": s_d, "accel_m_s2": accel_m_s2, "s_d_rate_1_s": s_d_rate}
 
     def _supervise(self, inputs: dict[str, float]) -> dict[str, float]:
@@ -363,6 +363,7 @@ class ControllerCore:
             window = demand if window is None else _within(window, demand)
         law.command_window = window
         law.window_bound = False
+        law.safety_wheel_speed_rad_s = x.get("omega_measured_rad_s")  # the braking safety watches the reading
         try:
             command = law.step(x["omega_rad_s"], x["v_m_s"], x["torque_nm"], x["s_d"], dt_s,
                                accel_m_s2=x["accel_m_s2"], s_d_rate_1_s=x["s_d_rate_1_s"])
@@ -372,13 +373,14 @@ class ControllerCore:
             command = math.nan
         finally:
             law.command_window = None
+            law.safety_wheel_speed_rad_s = None
         if failed:
             self.events["law_restarted"] += 1
             self.log.append(f"law {law.name} failed on finite inputs at {t_ns} ns: restarted, torque ramps to 0")
             law.reset()
             self.estimator.reset()
             self.supervisor.reset()
-            law.command_nm = previous if previous is not None else 0.0
+            law.command_nm = law.output_nm = previous if previous is not None else 0.0
             return self._hold(t_ns, "invalid_input", dt_s, torque_nm)
         status = law.status
         short = False
@@ -474,7 +476,7 @@ class ControllerCore:
         law = self.law
         if step or self._wd_kind != "frozen":  # a frozen clock's watchdog leaves the loop's state alone
             self.applied_nm = command
-            law.command_nm = command
+            law.output_nm = command  # what the drive was told (a law's ramp starts there); its own command_nm stays
             self.status = status
             self._last_output = (t_ns, step)
             if self.vehicle is not None:  # for the next period's redistribution

@@ -136,6 +136,11 @@ CONTROLLER_PARAMETERS: tuple[ParamSpec, ...] = (
        "once the law's output is more than w/2 away (blocks noise-sized moves; 0: off, the paper)", lo=0.0, hi=1e6),
     _p("limits.command_play_noise_gain", _L.command_play_noise_gain, "-", "c: the play's width is min(w, c x the "
        "running mean of the command's |second difference|), no play without noise (0: w fixed)", lo=0.0, hi=1e3),
+    _p("limits.drive_lag_s", _L.drive_lag_s, "s", "the drive's torque lag the braking safety plans with: it "
+       "predicts the wheel speed over the time its counter-torque needs to undo the braking torque (the drive's or "
+       "above)", lo=0.0, hi=10.0),
+    _p("limits.lock_adhesion_fraction", _L.lock_adhesion_fraction, "-", "braking safety: the fraction of the "
+       "torque the rail carries now that it counts on while a wheel locks (0: none, safe on any rail)", lo=0.0, hi=1.0),
     _p("model.wheel_radius_m", _M.wheel_radius_m, "m", "nominal R", lo=0.0, lo_open=True, hi=5.0),
     _p("model.wheel_inertia_kg_m2", _M.wheel_inertia_kg_m2, "kg m^2", "nominal J", lo=0.0, lo_open=True),
     _p("model.mass_kg", _M.mass_kg, "kg", "nominal M (mass on the driven axle)", lo=0.0, lo_open=True),
@@ -447,7 +452,8 @@ def build_settings(values: dict[str, Any]) -> tuple[NominalModel, Gains, Limits]
         "harmonic_hz", "gamma_harmonic", "harmonic_phase_lead_rad", "tau0_s", "gamma0")})
     limits = Limits(**{name: float(v[f"limits.{name}"]) for name in (
         "torque_max_nm", "v_min_m_s", "v_max_m_s", "guard_torque_nm", "torque_ramp_nm_s", "handover_speed_m_s",
-        "holding_torque_nm", "lock_slip", "command_play_nm", "command_play_noise_gain")})
+        "holding_torque_nm", "lock_slip", "command_play_nm", "command_play_noise_gain", "drive_lag_s",
+        "lock_adhesion_fraction")})
     return model, gains, limits
 
 

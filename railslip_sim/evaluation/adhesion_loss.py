@@ -152,8 +152,8 @@ class _Scheduled:
             self._past = self._past or sign * s > abs(s_d) + 0.02
             if not (self._past and sign * s <= abs(s_d)):
                 self.law._in_band = False  # restart the law's filters at the end of the bang
-                self.law.command_nm = -sign * self.law.limits.torque_max_nm
-                return self.law.command_nm
+                self.law.command_nm = self.law.output_nm = -sign * self.law.limits.torque_max_nm
+                return self.law.output_nm
             self._banging = False
         return self.law.step(omega_rad_s, v_m_s, torque_nm, s_d, dt_s, accel_m_s2, s_d_rate_1_s)
 

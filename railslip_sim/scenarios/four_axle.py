@@ -194,7 +194,7 @@ class _BangBang:
                 self.banging[i] = False
                 continue
             laws[i]._in_band = False  # restart the law's filters when the bang ends
-            laws[i].command_nm = cmd[i] = -sign * self.t_max
+            laws[i].command_nm = laws[i].output_nm = cmd[i] = -sign * self.t_max
         return cmd
 
 

@@ -75,10 +75,10 @@ _TRACK, _SAT, _BELOW, _ABOVE, _INVALID = 0.0, 1.0, 2.0, 3.0, 4.0
 # law parameters (lp)
 (L_R, L_J, L_M, L_N0, L_MU, L_SMAX, L_KAPPA, L_BT, L_AF, L_BF, L_CF, L_K, L_KT, L_KFT, L_G0, L_G1, L_G2, L_U0, L_U1,
  L_SIGMA, L_BETA, L_BD, L_TSCALE, L_VREF, L_VFHZ, L_TAU0, L_GAMMA0, L_P1, L_P2, L_TMAX, L_VMIN, L_VMAX, L_GUARD,
- L_RAMP, L_HANDOVER, L_HOLD, L_LOCK, L_KP, L_KI, L_FF, L_COUNT) = range(41)
+ L_RAMP, L_HANDOVER, L_HOLD, L_LOCK, L_KP, L_KI, L_FF, L_DLAG, L_LOCKRHO, L_COUNT) = range(43)
 # law state (ls)
 (S_CMD, S_STATUS, S_S, S_SD, S_ERR, S_TND, S_TERR, S_INBAND, S_HANDOVER, S_LOCK, S_DIR, S_OPREV, S_ORATE, S_DT, S_TQ,
- S_TH0, S_TH1, S_TH2, S_A0, S_A1, S_XI0, S_XI1, S_XI2, S_VF, S_Y, S_RESTARTS, S_INT, S_PIE, S_COUNT) = range(29)
+ S_TH0, S_TH1, S_TH2, S_A0, S_A1, S_XI0, S_XI1, S_XI2, S_VF, S_Y, S_RESTARTS, S_INT, S_PIE, S_OUT, S_COUNT) = range(30)
 # estimator parameters (ep) and state (es)
 (Q_R, Q_J, Q_M, Q_BT, Q_AF, Q_BF, Q_CF, Q_RW, Q_RV, Q_RA, Q_TN, Q_FD, Q_VD, Q_DELAY, Q_GATE, Q_PRIOR, Q_VMIN, Q_VMAX,
  Q_COUNT) = range(19)
@@ -339,8 +339,8 @@ def _ramp(lp, ls, status, s_d, dt_s):
         if s_d < 0.0 and lp[L_HANDOVER] > lp[L_VMIN]:
             target = -math.copysign(max(lp[L_GUARD], lp[L_HOLD]), ls[S_DIR])
     step = lp[L_RAMP] * (dt_s if math.isfinite(dt_s) and dt_s > 0.0 else 0.0)
-    delta = min(max(target - ls[S_CMD], -step), step)
-    ls[S_CMD] += delta
+    delta = min(max(target - ls[S_OUT], -step), step)
+    ls[S_CMD] = ls[S_OUT] = ls[S_OUT] + delta
     ls[S_STATUS] = status
     ls[S_INBAND] = 0.0
     return ls[S_CMD]
@@ -349,7 +349,7 @@ def _ramp(lp, ls, status, s_d, dt_s):
 @_njit
 def _reset_law(adaptive, ls):
     """SlipLaw.reset + the law's own reset (AdaptiveSlipController / SlipPI)."""
-    ls[S_CMD] = 0.0
+    ls[S_CMD] = ls[S_OUT] = 0.0
     ls[S_STATUS] = _BELOW
     ls[S_S] = ls[S_SD] = ls[S_ERR] = ls[S_TND] = ls[S_TERR] = math.nan
     ls[S_INBAND] = 0.0
@@ -371,10 +371,10 @@ def _reset_law(adaptive, ls):
 
 @_njit
 def _restart(adaptive, lp, ls, s_d, dt_s):
-    command = ls[S_CMD]
+    command, output = ls[S_CMD], ls[S_OUT]
     restarts = ls[S_RESTARTS]
     _reset_law(adaptive, ls)
-    ls[S_CMD] = command
+    ls[S_CMD], ls[S_OUT] = command, output
     ls[S_RESTARTS] = restarts + 1.0
     return _ramp(lp, ls, _INVALID, s_d, dt_s)
 
@@ -393,7 +393,25 @@ def _taper(lp, ls, t_z, v_m_s, s_d):
 
 
 @_njit_inline
+def _counter_drop(b, carried, lag, t_max, inertia):
+    """railslip_control.laws.base.counter_drop_rad_s."""
+    c, g = max(carried, 0.0), 10.0  # LOCK_COUNTER_GAIN
+    if b <= c or lag <= 0.0:
+        return 0.0
+    b1 = t_max / g
+    area = 0.0
+    if b > b1:
+        b_e = max(b1, c)
+        area += (b - b_e) - (t_max + c) * math.log((t_max + b) / (t_max + b_e))
+    if c < b1:
+        b_s = min(b, b1)
+        area += ((b_s - c) - (c * math.log(b_s / c) if c > 0.0 else 0.0)) / (1.0 + g)
+    return lag * area / inertia
+
+
+@_njit
 def _brake_safety(lp, ls, t_z, omega, v, torque_nm, s_d):
+    """SlipLaw._brake_safety."""
     finite = math.isfinite(omega) and math.isfinite(v)
     rate = ls[S_ORATE]
     if finite and math.isfinite(ls[S_OPREV]) and ls[S_DT] > 0.0:
@@ -403,21 +421,42 @@ def _brake_safety(lp, ls, t_z, omega, v, torque_nm, s_d):
     ls[S_ORATE] = rate if finite else math.nan
     if lp[L_LOCK] <= 0.0 or not finite or v == 0.0 or s_d >= 0.0:
         ls[S_LOCK] = 0.0
+        ls[S_OUT] = t_z
         return t_z
     direction = 1.0 if v > 0.0 else -1.0
-    if math.isfinite(rate):
-        ahead = omega + (min(rate, 0.0) if direction > 0.0 else max(rate, 0.0)) * 0.05  # LOCK_LOOKAHEAD_S
-    else:
-        ahead = omega
-    floor = (1.0 - lp[L_LOCK]) * abs(v)
-    r = lp[L_R]
-    if omega * direction * r >= floor and ahead * direction * r >= floor:
-        ls[S_LOCK] = 0.0
-        return t_z
     braking_nm = max(0.0, -direction * torque_nm) if math.isfinite(torque_nm) else 0.0
-    t_z = direction * min(lp[L_TMAX], 10.0 * braking_nm)
-    ls[S_LOCK] = 1.0
-    ls[S_CMD] = t_z
+    speed = omega * direction
+    t_max, lag, inertia = lp[L_TMAX], lp[L_DLAG], lp[L_J]
+    ahead, carried = speed, 0.0
+    if math.isfinite(rate):
+        decel = min(rate * direction, 0.0)
+        ahead = speed + decel * (lag * math.log1p(braking_nm / t_max) + 0.005 + ls[S_DT])
+        carried = lp[L_LOCKRHO] * max(0.0, braking_nm + inertia * rate * direction)
+    floor = (1.0 - lp[L_LOCK]) * abs(v) / lp[L_R]
+    if speed < floor or ahead < floor or _counter_drop(braking_nm, carried, lag, t_max, inertia) > max(speed, 0.0):
+        t_z = direction * min(t_max, 10.0 * braking_nm)
+        ls[S_LOCK] = 1.0
+        ls[S_OUT] = t_z
+        return t_z
+    ls[S_LOCK] = 0.0
+    want = -direction * t_z
+    if want > braking_nm and lag > 0.0 and ls[S_DT] > 0.0:
+        follow = -math.expm1(-ls[S_DT] / lag)
+        budget = 0.9 * speed  # LOCK_ENVELOPE
+        if _counter_drop(braking_nm + (want - braking_nm) * follow, carried, lag, t_max, inertia) > budget:
+            lo, hi = braking_nm, want
+            if _counter_drop(lo, carried, lag, t_max, inertia) > budget:
+                hi = lo
+            for _ in range(40):  # LOCK_ENVELOPE_ITERATIONS
+                if hi - lo <= 1.0:
+                    break
+                mid = 0.5 * (lo + hi)
+                if _counter_drop(mid, carried, lag, t_max, inertia) <= budget:
+                    lo = mid
+                else:
+                    hi = mid
+            t_z = -direction * max(0.0, braking_nm + (lo - braking_nm) / follow)
+    ls[S_OUT] = t_z
     return t_z
 
 
@@ -514,8 +553,10 @@ def _adapt_adaptive(tracking, loop, lp, ls, saturated, dt_s, sample, decay):
 
 
 @_njit
-def _law_step(adaptive, tracking, loop, lp, ls, omega, v, torque_nm, s_d, dt_s, accel, s_d_rate, sample, decay):
-    """SlipLaw.step for the adaptive laws (adaptive = 1) and SlipPI (0): the command T_z."""
+def _law_step(adaptive, tracking, loop, lp, ls, omega, v, torque_nm, s_d, dt_s, accel, s_d_rate, sample, decay,
+              omega_watched):
+    """SlipLaw.step for the adaptive laws (adaptive = 1) and SlipPI (0): the command T_z; the braking safety
+    watches ``omega_watched`` (SlipLaw.safety_wheel_speed_rad_s: the reading)."""
     ls[S_DT] = dt_s if math.isfinite(dt_s) else 0.0
     ls[S_TQ] = torque_nm if math.isfinite(torque_nm) else 0.0
     # the guard
@@ -532,7 +573,7 @@ def _law_step(adaptive, tracking, loop, lp, ls, omega, v, torque_nm, s_d, dt_s, 
         elif speed >= lp[L_VMAX]:
             status = _ABOVE
     if status >= 0.0:
-        return _brake_safety(lp, ls, _ramp(lp, ls, status, s_d, dt_s), omega, v, torque_nm, s_d)
+        return _brake_safety(lp, ls, _ramp(lp, ls, status, s_d, dt_s), omega_watched, v, torque_nm, s_d)
     if adaptive:
         raw = _track_adaptive(tracking, loop, lp, ls, omega, v, torque_nm, s_d, dt_s, accel, s_d_rate, sample)
     else:  # SlipPI._track
@@ -571,7 +612,7 @@ def _law_step(adaptive, tracking, loop, lp, ls, omega, v, torque_nm, s_d, dt_s, 
     ls[S_CMD] = t_z
     ls[S_STATUS] = _SAT if saturated else _TRACK
     ls[S_INBAND] = 1.0
-    return _brake_safety(lp, ls, t_z, omega, v, torque_nm, s_d)
+    return _brake_safety(lp, ls, t_z, omega_watched, v, torque_nm, s_d)
 
 
 # -- the plant (EP07Bogie) -----------------------------------------------------------------------------
@@ -618,7 +659,8 @@ def _control(col, truth, omega_m, v_m, accel_m, torque_m, s_d, s_d_rate, dt, est
     else:
         w_in, v_in, a_in = omega_m, v_m, accel_m if uses_accel else 0.0
         e_w = e_v = e_s = e_r = nan
-    t_z = _law_step(adaptive, tracking, loop, lp, ls, w_in, v_in, torque_m, s_d, dt, a_in, s_d_rate, sample, decay)
+    t_z = _law_step(adaptive, tracking, loop, lp, ls, w_in, v_in, torque_m, s_d, dt, a_in, s_d_rate, sample, decay,
+                    omega_m)
     if adaptive:
         fs = ls[S_Y] if loop != 0 else nan
         c_mu, c_f1, c_f2, a_1, a_2 = ls[S_TH0], ls[S_TH1], ls[S_TH2], ls[S_A0], ls[S_A1]
@@ -801,7 +843,7 @@ _KNOWN_FIELDS = {
     "PIGains": ("kp_nm", "ki_nm_s", "feedforward_nm"),
     "Limits": ("torque_max_nm", "v_min_m_s", "v_max_m_s", "guard_torque_nm", "torque_ramp_nm_s",
                "handover_speed_m_s", "holding_torque_nm", "lock_slip", "command_play_nm",
-               "command_play_noise_gain"),
+               "command_play_noise_gain", "drive_lag_s", "lock_adhesion_fraction"),
     "NominalModel": ("wheel_radius_m", "wheel_inertia_kg_m2", "mass_kg", "normal_force_n", "adhesion",
                      "friction_coeff_nm_s_rad", "resistance_linear_n_s_m", "resistance_quadratic_n_s2_m2",
                      "resistance_constant_n"),
@@ -848,7 +890,7 @@ def _unknown_settings(plant, law, estimator) -> list[str]:
     return out
 
 
-_LAW_STATE = (("command_nm", S_CMD), ("s", S_S), ("s_d", S_SD), ("error", S_ERR), ("t_nd", S_TND),
+_LAW_STATE = (("command_nm", S_CMD), ("output_nm", S_OUT), ("s", S_S), ("s_d", S_SD), ("error", S_ERR), ("t_nd", S_TND),
               ("torque_error", S_TERR), ("_handover_nm", S_HANDOVER), ("_direction", S_DIR),
               ("_omega_prev", S_OPREV), ("_omega_rate", S_ORATE), ("_dt_s", S_DT), ("_torque_nm", S_TQ))
 _EST_STATE = (("omega_rad_s", X_OMEGA), ("v_m_s", X_V), ("accel_m_s2", X_ACC), ("slip", X_SLIP),
@@ -866,9 +908,9 @@ def _law_arrays(law):
     lp[[L_MU, L_SMAX, L_KAPPA]] = m.adhesion.mu_max, m.adhesion.s_max, m.adhesion.kappa
     lp[[L_BT, L_AF, L_BF, L_CF]] = (m.friction_coeff_nm_s_rad, m.resistance_linear_n_s_m,
                                     m.resistance_quadratic_n_s2_m2, m.resistance_constant_n)
-    lp[[L_TMAX, L_VMIN, L_VMAX, L_GUARD, L_RAMP, L_HANDOVER, L_HOLD, L_LOCK]] = (
+    lp[[L_TMAX, L_VMIN, L_VMAX, L_GUARD, L_RAMP, L_HANDOVER, L_HOLD, L_LOCK, L_DLAG, L_LOCKRHO]] = (
         lim.torque_max_nm, lim.v_min_m_s, lim.v_max_m_s, lim.guard_torque_nm, lim.torque_ramp_nm_s,
-        lim.handover_speed_m_s, lim.holding_torque_nm, lim.lock_slip)
+        lim.handover_speed_m_s, lim.holding_torque_nm, lim.lock_slip, lim.drive_lag_s, lim.lock_adhesion_fraction)
     ls = np.full(S_COUNT, math.nan)
     for name, i in _LAW_STATE:
         ls[i] = getattr(law, name)

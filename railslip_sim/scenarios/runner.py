@@ -151,6 +151,7 @@ def run_closed_loop(plant, law: SlipLaw, scenario: Scenario,
             s_ref, s_ref_rate = supervisor.step(estimator.slip, estimator.slip_rate_1_s, s_d, s_d_rate, dt,
                                                 omega_rad_s=omega, torque_nm=torque_m)  # peak seeker's inputs
             supervisor_state = supervisor.state_code
+        law.safety_wheel_speed_rad_s = omega_m  # the braking safety watches the reading, not the estimate
         t_z = law_step(omega, v, torque_m, s_ref, dt, accel_m_s2=accel, s_d_rate_1_s=s_ref_rate)
         filter_state, c_mu, c_f1, c_f2, a_1, a_2 = law.adaptive_state()
         slip_measured = (omega_m * wheel_radius_m - v_m) / v_m if v_m != 0.0 else nan

@@ -49,7 +49,7 @@ def assert_same(fast, slow):
 
 
 def law_state(law):
-    keys = ("command_nm", "status", "s", "error", "t_nd", "restarts", "_in_band", "_omega_rate", "lock_release")
+    keys = ("command_nm", "output_nm", "status", "s", "error", "t_nd", "restarts", "_in_band", "_omega_rate", "lock_release")
     out = {k: getattr(law, k) for k in keys}
     out.update({k: getattr(law, k) for k in ("theta", "a", "integral") if hasattr(law, k)})
     if hasattr(law, "loop"):

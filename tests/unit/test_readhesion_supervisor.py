@@ -143,15 +143,70 @@ def test_below_the_handover_speed_braking_tapers_to_the_holding_torque():
 
 
 def test_a_wheel_decelerating_towards_lock_is_released_before_it_locks():
-    """The wheel speed predicted 50 ms ahead from its rate: at -60 rad/s^2 a wheel at 2 rad/s
-    (v = 1.5 m/s, slip -0.17) would be below (1 - 0.5) v / R within 50 ms."""
+    """The wheel speed predicted ahead from its rate, over the time the counter-torque needs to undo
+    the braking torque through the drive's lag: a wheel at 5.3 rad/s (v = 4 m/s, slip -0.17) falling
+    at 150 rad/s^2 under 9 kN m gets the counter-torque at once, still 2 rad/s above (1 - 0.5) v / R."""
     law = _law("theorem3")
-    v, omega = 1.5, 0.83 * 1.5 / 0.625
+    v, omega = 4.0, 0.83 * 4.0 / 0.625
     assert law.step(omega, v, -9_000.0, -0.1, DT) < 0.0 and not law.lock_release
-    for _ in range(20):
-        omega -= 60.0 * DT
-        t_z = law.step(omega, v, -9_000.0, -0.1, DT)
-    assert law.lock_release and t_z == pytest.approx(80_000.0)
+    omega -= 150.0 * DT
+    t_z = law.step(omega, v, -9_000.0, -0.1, DT)
+    assert law.lock_release and t_z == pytest.approx(80_000.0) and omega > 0.5 * v / 0.625 + 1.9
+
+
+def test_the_look_ahead_is_the_time_the_drive_needs_to_undo_the_braking_torque():
+    """The same fall (20 rad/s^2 at 4 m/s, slip -0.17, 40 kN m braking): a 0.05 s drive undoes
+    40 kN m in 0.05 ln 1.5 = 20 ms and may go on braking; the 0.3 s drive needs 122 ms, by when the
+    wheel would be below (1 - 0.5) v / R: counter-torque now. (The fixed 50 ms look-ahead let both go on.)"""
+    v = 4.0
+    released = {}
+    for lag in (0.05, 0.3):
+        law = _law("theorem3", drive_lag_s=lag, lock_adhesion_fraction=1.0)
+        omega = 0.83 * v / 0.625
+        for _ in range(15):
+            law.step(omega, v, -40_000.0, -0.1, DT)
+            omega -= 20.0 * DT
+        released[lag] = law.lock_release
+    assert released == {0.05: False, 0.3: True}
+
+
+def test_the_counter_torques_fall_is_the_integral_of_the_lag_in_closed_form():
+    """counter_drop_rad_s against a fine Euler integration of T_N under the counter-torque
+    (T_max down to T_max/10, then 10 |T_N|) through the lag, the rail carrying c."""
+    from railslip_control.laws.base import counter_drop_rad_s
+
+    for braking, carried, lag in ((60_000.0, 0.0, 0.3), (20_000.0, 3_000.0, 0.3), (5_000.0, 0.0, 0.05),
+                                  (9_000.0, 8_500.0, 0.2), (2_000.0, 3_000.0, 0.3)):
+        b, area, h = braking, 0.0, 1e-6
+        while b > carried + 1e-3 and b > 1e-3:
+            u = min(80_000.0, 10.0 * b)
+            area += (b - carried) * h
+            b += (-u - b) / lag * h
+        assert counter_drop_rad_s(braking, carried, lag, 80_000.0, 60.0) == pytest.approx(area / 60.0, rel=2e-3, abs=1e-4)
+
+
+def test_the_braking_safetys_override_leaves_the_laws_own_command_alone():
+    """What leaves (output_nm, the counter-torque) is kept apart from the law's own command_nm: a law
+    that builds its next command on its own (the torque-reduction baseline) goes on from its
+    reduction, not from +80 kN m of the safety's counter-torque."""
+    law = _law("readhesion")
+    v = 5.0
+    omega = 0.3 * v / 0.625  # slip -0.7: the counter-torque
+    t_z = law.step(omega, v, -8_000.0, -0.1, DT)
+    assert law.lock_release and t_z == pytest.approx(80_000.0) and law.output_nm == t_z
+    assert law.command_nm < 0.0  # the baseline's own braking command
+    own = law.command_nm
+    t_z = law.step(0.95 * v / 0.625, v, -1_000.0, -0.1, DT)  # rolling again
+    assert not law.lock_release and t_z < 0.0 and abs(t_z - own) <= 20_000.0 * DT + 1e-6
+
+
+def test_the_braking_safety_watches_the_reading_not_the_estimate():
+    """The caller hands the measured wheel speed (safety_wheel_speed_rad_s): an estimate held at
+    rolling speed while the wheel locks does not hide the lock."""
+    law = _law("theorem3")
+    v = 5.0
+    law.safety_wheel_speed_rad_s = 0.3 * v / 0.625
+    assert law.step(0.95 * v / 0.625, v, -8_000.0, -0.1, DT) == pytest.approx(80_000.0) and law.lock_release
 
 
 def test_the_core_hands_the_supervisor_the_estimated_slip_and_reports_it():

@@ -1,0 +1,136 @@
+# SPDX-License-Identifier: Apache-2.0
+"""Braking safety of every law (issue 14): the wheel never turns against the direction of travel,
+omega v >= 0 at every RK4 sub-step of the plant (not only at the control samples), and no wheel
+lock above the handover speed (the wheel keeps a quarter of its rolling speed there, slip > -0.75:
+the safety acts at slip -lock_slip = -0.5, and its reaction may overshoot that). Every registered law (the paper's laws,
+the torque-input variants, the saturation-aware variants, every baseline) on every braking
+scenario of the suite, and on a hypothesis-drawn family of braking cases. Offline loop (the
+readable one: the sub-step watch wraps the plant, so the compiled kernel does not take the run)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from cases import CONFIG
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from railslip_control.laws.demand import demand_window
+from railslip_control.laws.registry import LAWS
+from railslip_control.runtime.parameters import load_params_file, make_estimator, make_law, make_supervisor
+from railslip_sim.evaluation.suite import scenarios
+from railslip_sim.plants.protocol import substeps
+from railslip_sim.scenarios.loader import build_scenario, load_scenario
+from railslip_sim.scenarios.runner import run_closed_loop
+
+
+class SubstepWatch:
+    """The plant, keeping the lowest omega sign(v) of any RK4 sub-step's state. A period is
+    integrated as the plant does (one ``step``); where the wheel speed at either end of it is
+    within what it can move in one period of zero, |d omega/dt| dt <= (|T_N| + R mu N + friction) dt / J
+    (T_N between its start and gamma T_z through the lag; mu <= 1), the period is integrated again
+    from its start one sub-step at a time (the same sub-steps and clock as the plant's own step)."""
+
+    def __init__(self, plant) -> None:
+        self.__dict__["plant"] = plant
+        self.__dict__["lowest_rad_s"] = math.inf
+        p = plant.params
+        normal = (p.axle_load_n or p.mass_kg * 9.80665) * (1.0 + p.normal_force_oscillation)
+        self.__dict__["_reach"] = (p.wheel_radius_m * normal + 5_000.0, p.torque_gain, p.wheel_inertia_kg_m2)
+
+    def __getattr__(self, name):
+        return getattr(self.plant, name)
+
+    def step(self, torque_command_nm: float, dt_s: float) -> None:
+        plant = self.plant
+        t0, x0 = plant.t_s, list(plant.x)
+        sign = math.copysign(1.0, x0[1])
+        plant.step(torque_command_nm, dt_s)
+        rail_nm, gain, inertia = self._reach
+        reach = (max(abs(x0[2]), abs(gain * torque_command_nm)) + rail_nm) * dt_s / inertia
+        ends = min(x0[0] * sign, plant.x[0] * math.copysign(1.0, plant.x[1]))
+        if ends > reach:
+            self.__dict__["lowest_rad_s"] = min(self.lowest_rad_s, ends)
+            return
+        plant.t_s, plant.x = t0, x0  # again, one sub-step at a time
+        n, h = substeps(dt_s, plant.params.plant_step_s)
+        lowest = self.lowest_rad_s
+        for _ in range(n):
+            plant.step(torque_command_nm, h)
+            lowest = min(lowest, plant.x[0] * math.copysign(1.0, plant.x[1]))
+        self.__dict__["lowest_rad_s"] = lowest
+        plant.t_s = t0 + dt_s
+
+
+def braking_scenarios() -> list:
+    """The suite's scenarios that brake (s_d < 0 somewhere), and the Sec. 3 braking experiment."""
+    found = [p for p in scenarios() if min(load_scenario(p).values["slip_profile_s_d"]) < 0.0]
+    return [*found, CONFIG / "ep07_sec3_braking.yaml"]
+
+
+def run_braking(law: str, scenario_values: dict, limits: dict | None = None, demand_nm: float | None = None):
+    """(traces, lowest omega sign(v) over every sub-step, the law) for one braking run."""
+    values = {**load_params_file(CONFIG / f"ep07_{law}.yaml"), **(limits or {})}
+    if demand_nm is not None and law == "readhesion":
+        values["baseline.readhesion.demand_torque_nm"] = -demand_nm
+    cfg = build_scenario(scenario_values)
+    ctrl = make_law(values)
+    if demand_nm is not None:  # the driver's braking demand, as ControllerCore clips the law to it
+        ctrl.command_window = demand_window(demand_nm, ctrl.limits.torque_max_nm, braking=True)
+    plant = SubstepWatch(cfg.make_plant())
+    traces = run_closed_loop(plant, ctrl, cfg.scenario, estimator=make_estimator(values),
+                             supervisor=make_supervisor(values), kernel=False)
+    return traces, plant.lowest_rad_s, ctrl
+
+
+def assert_safe(traces, lowest_rad_s: float, ctrl, what: str) -> None:
+    assert lowest_rad_s >= 0.0, f"{what}: the wheel turned backwards (omega sign(v) down to {lowest_rad_s:.3f} rad/s)"
+    omega, v = traces["wheel_speed_rad_s"], traces["velocity_m_s"]
+    assert np.all(omega * np.sign(v) >= 0.0), what
+    lim = ctrl.limits
+    above = np.abs(v) > lim.handover_speed_m_s
+    if above.any():
+        assert traces["slip"][above].min() > -LOCKED, f"{what}: the wheel locked above the handover speed"
+
+
+BRAKING = braking_scenarios()
+LOCKED = 0.75  # slip below -LOCKED: the wheel turns at less than a quarter of its rolling speed (locking)
+
+
+def test_the_suite_has_its_braking_scenarios():
+    assert {p.stem for p in BRAKING} >= {"braking_low_adhesion", "braking_to_stop", "ep07_sec3_braking"}
+
+
+@pytest.mark.parametrize("law", list(LAWS))
+def test_every_law_on_every_braking_scenario_never_turns_the_wheel_backwards(law):
+    """From at most 4 m/s to each scenario's stop (the low-speed end is where a wheel past the peak
+    locks faster than a 0.3 s drive undoes its torque: readhesion turned its wheel backwards at
+    3.1 m/s, the torque-input laws at 3.3 m/s, with the fixed 50 ms look-ahead); the Sec. 3
+    braking run from 25 m/s for 2.5 s (dry rail, the torque-input laws reversed at 9.6 m/s).
+    tests/bench/bench_braking_safety.py runs the whole scenarios."""
+    for path in BRAKING:
+        values = dict(load_scenario(path).values)
+        if path.stem == "ep07_sec3_braking":
+            values["duration_s"] = 2.5
+        else:
+            values["initial_velocity_m_s"] = min(values["initial_velocity_m_s"], 4.0)
+        traces, lowest, ctrl = run_braking(law, values)
+        assert_safe(traces, lowest, ctrl, f"{law} on {path.stem}")
+
+
+@settings(max_examples=24, deadline=None, suppress_health_check=[HealthCheck.too_slow], derandomize=True)
+@given(law=st.sampled_from(list(LAWS)), v0=st.floats(0.5, 30.0), mu_max=st.floats(0.04, 0.34),
+       s_max=st.floats(0.06, 0.12), lag=st.floats(0.05, 0.3), demand=st.floats(0.05, 1.0),
+       s_d=st.floats(0.03, 0.2), initial_slip=st.floats(-0.2, 0.0))
+def test_a_drawn_braking_case_never_turns_the_wheel_backwards(law, v0, mu_max, s_max, lag, demand, s_d,
+                                                             initial_slip):
+    """0.8 s of braking from v0 on a rail (mu_max, s_max), a drive of lag tau (the safety told
+    ``limits.drive_lag_s`` = tau, as the docs say to set it), the driver's demand down to -T_max."""
+    values = dict(load_scenario(CONFIG / "adhesion_loss" / "braking_to_stop.yaml").values)
+    values.update({"initial_velocity_m_s": v0, "initial_slip": initial_slip, "duration_s": 0.8,
+                   "stop_below_m_s": 0.05, "slip_profile_s_d": (-s_d,), "plant.adhesion.mu_max": mu_max,
+                   "plant.adhesion.s_max": s_max, "plant.torque_lag_s": lag})
+    traces, lowest, ctrl = run_braking(law, values, {"limits.drive_lag_s": lag}, demand_nm=-demand * 80_000.0)
+    assert_safe(traces, lowest, ctrl, f"{law} from {v0:.2f} m/s, mu_max {mu_max:.3f}, tau {lag:.3f} s")
