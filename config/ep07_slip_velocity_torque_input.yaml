@@ -5,6 +5,7 @@
   ros__parameters:
     base_params_file: ep07_controller.yaml
     law: slip_velocity_torque_input
+    limits: {brake_envelope: true}  # tau = 0 assumed: on a lagged drive it pushes past the peak (issue 14)
     gains:
       gamma: [0.2, 0.02, 0.02]
       adaptation_reference_speed_m_s: 0.0

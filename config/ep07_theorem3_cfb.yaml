@@ -10,6 +10,7 @@
 # Kalman filter (the figures of docs/adhesion_loss.md were measured with these).
 /**:
   ros__parameters:
+    limits: {brake_envelope: false}  # the braking safety's envelope off: it would hold the slip below s_d under ~4 m/s on a wet rail (docs/adhesion_loss.md, braking)
     base_params_file: ep07_controller.yaml
     law: theorem3_cfb
     gains: {filter_rate_margin: 0.7}

@@ -3,6 +3,7 @@
 # how they were chosen: docs/tuning.md. Every name is in docs/parameters.md.
 /**:
   ros__parameters:
+    limits: {brake_envelope: false}  # the braking safety's envelope off: it would hold the slip below s_d under ~4 m/s on a wet rail (docs/adhesion_loss.md, braking)
     base_params_file: ep07_controller.yaml
     law: theorem5
     gains:

@@ -6,6 +6,7 @@
 #   python -m railslip_sim.tools.tune --law theorem6 --set estimator.type=kalman estimator.wheel_speed_noise_rad_s=0.035 estimator.velocity_noise_m_s=0.02 estimator.velocity_drift_m_s=0.01 estimator.adhesion_force_drift_n=20000 gains.k=400 gains.k_ft=1000 gains.beta=1000 --grid gains.gamma=0.3:0.02:0.02,0.4:0.02:0.02
 /**:
   ros__parameters:
+    limits: {brake_envelope: false}  # the braking safety's envelope off: it would hold the slip below s_d under ~4 m/s on a wet rail (docs/adhesion_loss.md, braking)
     base_params_file: ep07_controller.yaml
     law: theorem6
     gains:

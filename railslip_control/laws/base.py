@@ -248,15 +248,16 @@ class SlipLaw:
             ahead = speed + decel * (lag * math.log1p(braking_nm / t_max) + LOCK_RATE_FILTER_S + self._dt_s)
             carried = lim.lock_adhesion_fraction * max(0.0, braking_nm + inertia * rate * direction)
         floor = (1.0 - lim.lock_slip) * abs(v_m_s) / self.model.wheel_radius_m
+        envelope = lim.brake_envelope
         if (speed < floor or ahead < floor
-                or counter_drop_rad_s(braking_nm, carried, lag, t_max, inertia) > max(speed, 0.0)):
+                or envelope and counter_drop_rad_s(braking_nm, carried, lag, t_max, inertia) > max(speed, 0.0)):
             t_z = direction * min(t_max, LOCK_COUNTER_GAIN * braking_nm)
             self.lock_release = True
             self.output_nm = t_z
             return t_z
         self.lock_release = False
         want = -direction * t_z  # the braking torque asked for
-        if want > braking_nm and lag > 0.0 and self._dt_s > 0.0:
+        if envelope and want > braking_nm and lag > 0.0 and self._dt_s > 0.0:
             follow = -math.expm1(-self._dt_s / lag)  # T_N moves this fraction of the way to the command in a sample
             budget = LOCK_ENVELOPE * speed
             if counter_drop_rad_s(braking_nm + (want - braking_nm) * follow, carried, lag, t_max, inertia) > budget:

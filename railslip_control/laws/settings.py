@@ -186,6 +186,11 @@ class Limits:
         wheel locks (the adhesion curve's value at a locked wheel over its present value: for
         (59) with kappa = 2, 2 s_max/(1 + s_max^2) of the peak, 0.12-0.19 for s_max 0.06-0.096).
         0 assumes a rail that carries nothing (safe on any rail, brakes less at low speed).
+    brake_envelope : bool
+        Braking: limit a braking command so that the counter-torque can always stop a sliding
+        wheel's fall before it turns backwards (and apply it when it could not). For laws that
+        push past the adhesion peak (the baselines, the torque-input laws on a lagged drive); it
+        limits the braking torque at low speed on a slow drive. Beyond the paper (issue 14).
     """
 
     torque_max_nm: float = 80_000.0
@@ -200,6 +205,7 @@ class Limits:
     command_play_noise_gain: float = 0.0
     drive_lag_s: float = 0.3
     lock_adhesion_fraction: float = 0.15
+    brake_envelope: bool = True
 
     def __post_init__(self) -> None:
         check_positive(self, ("torque_max_nm", "v_min_m_s", "v_max_m_s", "torque_ramp_nm_s"))

@@ -141,6 +141,8 @@ CONTROLLER_PARAMETERS: tuple[ParamSpec, ...] = (
        "above)", lo=0.0, hi=10.0),
     _p("limits.lock_adhesion_fraction", _L.lock_adhesion_fraction, "-", "braking safety: the fraction of the "
        "torque the rail carries now that it counts on while a wheel locks (0: none, safe on any rail)", lo=0.0, hi=1.0),
+    _p("limits.brake_envelope", _L.brake_envelope, "-", "braking safety: limit a braking command to what its "
+       "counter-torque can undo before a sliding wheel stops (the paper laws' configs turn it off)"),
     _p("model.wheel_radius_m", _M.wheel_radius_m, "m", "nominal R", lo=0.0, lo_open=True, hi=5.0),
     _p("model.wheel_inertia_kg_m2", _M.wheel_inertia_kg_m2, "kg m^2", "nominal J", lo=0.0, lo_open=True),
     _p("model.mass_kg", _M.mass_kg, "kg", "nominal M (mass on the driven axle)", lo=0.0, lo_open=True),
@@ -453,7 +455,7 @@ def build_settings(values: dict[str, Any]) -> tuple[NominalModel, Gains, Limits]
     limits = Limits(**{name: float(v[f"limits.{name}"]) for name in (
         "torque_max_nm", "v_min_m_s", "v_max_m_s", "guard_torque_nm", "torque_ramp_nm_s", "handover_speed_m_s",
         "holding_torque_nm", "lock_slip", "command_play_nm", "command_play_noise_gain", "drive_lag_s",
-        "lock_adhesion_fraction")})
+        "lock_adhesion_fraction")}, brake_envelope=bool(v["limits.brake_envelope"]))
     return model, gains, limits
 
 

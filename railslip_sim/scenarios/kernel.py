@@ -75,7 +75,7 @@ _TRACK, _SAT, _BELOW, _ABOVE, _INVALID = 0.0, 1.0, 2.0, 3.0, 4.0
 # law parameters (lp)
 (L_R, L_J, L_M, L_N0, L_MU, L_SMAX, L_KAPPA, L_BT, L_AF, L_BF, L_CF, L_K, L_KT, L_KFT, L_G0, L_G1, L_G2, L_U0, L_U1,
  L_SIGMA, L_BETA, L_BD, L_TSCALE, L_VREF, L_VFHZ, L_TAU0, L_GAMMA0, L_P1, L_P2, L_TMAX, L_VMIN, L_VMAX, L_GUARD,
- L_RAMP, L_HANDOVER, L_HOLD, L_LOCK, L_KP, L_KI, L_FF, L_DLAG, L_LOCKRHO, L_COUNT) = range(43)
+ L_RAMP, L_HANDOVER, L_HOLD, L_LOCK, L_KP, L_KI, L_FF, L_DLAG, L_LOCKRHO, L_ENV, L_COUNT) = range(44)
 # law state (ls)
 (S_CMD, S_STATUS, S_S, S_SD, S_ERR, S_TND, S_TERR, S_INBAND, S_HANDOVER, S_LOCK, S_DIR, S_OPREV, S_ORATE, S_DT, S_TQ,
  S_TH0, S_TH1, S_TH2, S_A0, S_A1, S_XI0, S_XI1, S_XI2, S_VF, S_Y, S_RESTARTS, S_INT, S_PIE, S_OUT, S_COUNT) = range(30)
@@ -433,14 +433,16 @@ def _brake_safety(lp, ls, t_z, omega, v, torque_nm, s_d):
         ahead = speed + decel * (lag * math.log1p(braking_nm / t_max) + 0.005 + ls[S_DT])
         carried = lp[L_LOCKRHO] * max(0.0, braking_nm + inertia * rate * direction)
     floor = (1.0 - lp[L_LOCK]) * abs(v) / lp[L_R]
-    if speed < floor or ahead < floor or _counter_drop(braking_nm, carried, lag, t_max, inertia) > max(speed, 0.0):
+    envelope = lp[L_ENV] != 0.0
+    if speed < floor or ahead < floor or envelope and _counter_drop(braking_nm, carried, lag, t_max, inertia) > max(
+            speed, 0.0):
         t_z = direction * min(t_max, 10.0 * braking_nm)
         ls[S_LOCK] = 1.0
         ls[S_OUT] = t_z
         return t_z
     ls[S_LOCK] = 0.0
     want = -direction * t_z
-    if want > braking_nm and lag > 0.0 and ls[S_DT] > 0.0:
+    if envelope and want > braking_nm and lag > 0.0 and ls[S_DT] > 0.0:
         follow = -math.expm1(-ls[S_DT] / lag)
         budget = 0.9 * speed  # LOCK_ENVELOPE
         if _counter_drop(braking_nm + (want - braking_nm) * follow, carried, lag, t_max, inertia) > budget:
@@ -843,7 +845,7 @@ _KNOWN_FIELDS = {
     "PIGains": ("kp_nm", "ki_nm_s", "feedforward_nm"),
     "Limits": ("torque_max_nm", "v_min_m_s", "v_max_m_s", "guard_torque_nm", "torque_ramp_nm_s",
                "handover_speed_m_s", "holding_torque_nm", "lock_slip", "command_play_nm",
-               "command_play_noise_gain", "drive_lag_s", "lock_adhesion_fraction"),
+               "command_play_noise_gain", "drive_lag_s", "lock_adhesion_fraction", "brake_envelope"),
     "NominalModel": ("wheel_radius_m", "wheel_inertia_kg_m2", "mass_kg", "normal_force_n", "adhesion",
                      "friction_coeff_nm_s_rad", "resistance_linear_n_s_m", "resistance_quadratic_n_s2_m2",
                      "resistance_constant_n"),
@@ -908,9 +910,10 @@ def _law_arrays(law):
     lp[[L_MU, L_SMAX, L_KAPPA]] = m.adhesion.mu_max, m.adhesion.s_max, m.adhesion.kappa
     lp[[L_BT, L_AF, L_BF, L_CF]] = (m.friction_coeff_nm_s_rad, m.resistance_linear_n_s_m,
                                     m.resistance_quadratic_n_s2_m2, m.resistance_constant_n)
-    lp[[L_TMAX, L_VMIN, L_VMAX, L_GUARD, L_RAMP, L_HANDOVER, L_HOLD, L_LOCK, L_DLAG, L_LOCKRHO]] = (
+    lp[[L_TMAX, L_VMIN, L_VMAX, L_GUARD, L_RAMP, L_HANDOVER, L_HOLD, L_LOCK, L_DLAG, L_LOCKRHO, L_ENV]] = (
         lim.torque_max_nm, lim.v_min_m_s, lim.v_max_m_s, lim.guard_torque_nm, lim.torque_ramp_nm_s,
-        lim.handover_speed_m_s, lim.holding_torque_nm, lim.lock_slip, lim.drive_lag_s, lim.lock_adhesion_fraction)
+        lim.handover_speed_m_s, lim.holding_torque_nm, lim.lock_slip, lim.drive_lag_s, lim.lock_adhesion_fraction,
+        float(lim.brake_envelope))
     ls = np.full(S_COUNT, math.nan)
     for name, i in _LAW_STATE:
         ls[i] = getattr(law, name)

@@ -99,10 +99,9 @@ def test_saturation_clips_and_freezes_adaptation(law):
 def test_closed_loop_braking_through_the_band_edge_stays_finite():
     """Brake from 6 m/s at s_d = -0.1 (Theorem 6, which holds the slip down to ~2 m/s): the
     vehicle slows below v_min = 1 m/s, the controller leaves the band and ramps the torque to 0;
-    nothing non-finite anywhere. (8 s: on this dry rail the braking safety limits the braking torque
-    at low speed to what the 0.3 s drive can undo before a sliding wheel would stop; v_min at 7.1 s.)"""
+    nothing non-finite anywhere."""
     traces, _, ctrl = run_case("theorem6", "ep07_sec3_braking.yaml",
-                               scenario_overrides={"initial_velocity_m_s": 6.0, "duration_s": 8.0})
+                               scenario_overrides={"initial_velocity_m_s": 6.0, "duration_s": 4.5})
     command = traces["torque_command_nm"]
     assert np.all(np.isfinite(command))
     assert ctrl.status == BELOW_BAND
