@@ -205,7 +205,7 @@ class Limits:
     command_play_noise_gain: float = 0.0
     drive_lag_s: float = 0.3
     lock_adhesion_fraction: float = 0.15
-    brake_envelope: bool = True
+    brake_envelope: bool = False
 
     def __post_init__(self) -> None:
         check_positive(self, ("torque_max_nm", "v_min_m_s", "v_max_m_s", "torque_ramp_nm_s"))

@@ -142,7 +142,7 @@ CONTROLLER_PARAMETERS: tuple[ParamSpec, ...] = (
     _p("limits.lock_adhesion_fraction", _L.lock_adhesion_fraction, "-", "braking safety: the fraction of the "
        "torque the rail carries now that it counts on while a wheel locks (0: none, safe on any rail)", lo=0.0, hi=1.0),
     _p("limits.brake_envelope", _L.brake_envelope, "-", "braking safety: limit a braking command to what its "
-       "counter-torque can undo before a sliding wheel stops (the paper laws' configs turn it off)"),
+       "counter-torque can undo before a sliding wheel stops (on in the baselines' and torque-input laws' configs)"),
     _p("model.wheel_radius_m", _M.wheel_radius_m, "m", "nominal R", lo=0.0, lo_open=True, hi=5.0),
     _p("model.wheel_inertia_kg_m2", _M.wheel_inertia_kg_m2, "kg m^2", "nominal J", lo=0.0, lo_open=True),
     _p("model.mass_kg", _M.mass_kg, "kg", "nominal M (mass on the driven axle)", lo=0.0, lo_open=True),

@@ -422,14 +422,13 @@ def test_the_fast_cut_keeps_the_leading_axle_at_part_demand_on_the_wet_edge():
     np.testing.assert_array_equal(cut["torque_command_nm"][early], plain["torque_command_nm"][early])
 
 
-def test_braking_into_the_wet_patch_keeps_every_wheel_rolling_and_the_margin_keeps_the_leading_axle():
-    """omega v >= 0 (1 + s >= 0): with the laws' braking safety planning over the drive's lag (issue
-    14) the plain laws' axle 1 no longer turns backwards at the wet edge (it did with the fixed
-    50 ms look-ahead: 1 + s down to -0.37; now >= 0.42), though it slides deep (s below -0.5); with
-    the braking margin s_d,1 = 0.5 s_d it stays far from that and no axle is lost."""
+def test_braking_into_the_wet_patch_turns_the_leading_wheel_backwards_unless_it_keeps_its_margin():
+    """omega v >= 0 (1 + s >= 0): the plain laws let axle 1 lock and reverse at the wet edge in
+    braking (even the bang-bang bound does); with the braking margin s_d,1 = 0.5 s_d no wheel turns
+    backwards and no axle is lost."""
     sc = replace(F.SCENARIOS["braking_wet_patch"], duration_s=2.0)
     plain, _ = F.run_four_axle(sc)
     margin, _ = F.run_four_axle(sc, vehicle=F.VEHICLE_CONTROLS["coordinated+lead_margin"])
-    assert 0.0 <= np.min(1.0 + plain["slip"][:, 0]) < 0.5
+    assert np.min(1.0 + plain["slip"][:, 0]) < 0.0
     assert np.min(1.0 + margin["slip"]) > 0.5
     assert np.all(np.max(np.abs(margin["slip"]), axis=0) < F.LOST_SLIP)
