@@ -268,3 +268,28 @@ def test_peak_seeking_climbs_to_the_peak_of_a_static_curve():
     assert seeker.s_star == pytest.approx(0.06, abs=0.005)
     fixed = PeakSeeker(m, PeakSeekingSettings())
     assert fixed.step(17.0, 1.0, 0.1, 0.0, DT) == (0.1, 0.0)
+
+
+def test_the_core_hands_the_braking_safety_the_measured_wheel_speed():
+    """ControllerCore with the Kalman stage: a wheel speed reading at slip -0.7 is gated out of the
+    estimate (it stays at 15.2 rad/s), yet the braking safety, which watches the reading, answers
+    with the counter-torque at once."""
+    from railslip_control.runtime.core import ControllerCore
+    from railslip_msgs_py.contract.messages import Sample
+    from railslip_msgs_py.contract.names import MOTOR_CURRENT, VEHICLE_ACCELERATION, VEHICLE_VELOCITY, WHEEL_SPEED
+
+    core = ControllerCore({**P.defaults(), "law": "theorem3", "start_enabled": True, "s_d": -0.1,
+                           "estimator.type": "kalman"})
+
+    def feed(k, omega):
+        t = k * 1_000_000
+        for topic, value in ((VEHICLE_VELOCITY, 10.0), (MOTOR_CURRENT, -300.0), (VEHICLE_ACCELERATION, 0.0)):
+            core.offer(topic, Sample(t, value, 0.0))
+        return core.offer(WHEEL_SPEED, Sample(t, omega, 0.0))
+
+    for k in range(1, 100):
+        out = feed(k, 15.2)
+    assert out[-1].command_nm < 0.0 and not core.law.lock_release
+    out = feed(100, 0.3 * 10.0 / 0.625)
+    assert core.estimator.omega_rad_s > 15.0  # the estimate did not follow
+    assert out[-1].command_nm == pytest.approx(80_000.0) and core.law.lock_release
