@@ -33,7 +33,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -58,6 +58,7 @@ class BagContents:
     topics: dict[str, str]  # short topic -> type
     truncated: bool
     problem: str
+    left_out: dict[str, int] = field(default_factory=dict)  # short topic -> messages that broke the contract
 
 
 def read_bag(path: str | Path, wanted: tuple[str, ...] | None = None) -> BagContents:
@@ -222,8 +223,8 @@ def traces_per_message(path: str | Path, wheel_radius_m: float = 0.625,
         elif topic == N.WHEEL_SPEED:
             try:
                 wheel[stamp] = C.wheel_speed_from_msg(msg, axle).value
-            except C.ContractError as exc:
-                raise BagError(f"{path}: {exc}") from None
+            except C.ContractError:  # left out and counted (the controller rejected it too), not the whole bag
+                contents.left_out[topic] = contents.left_out.get(topic, 0) + 1
         elif topic == N.VEHICLE_VELOCITY:
             velocity[stamp] = float(msg.twist.linear.x)
         elif topic == N.DRIVE_STATE and from_drive:
@@ -265,6 +266,9 @@ def evaluate_main(argv: list[str] | None = None) -> int:
     args.bag = args.bags[0]
     try:
         traces, contents = traces_from_bag(args.bag, args.wheel_radius, args.axle)
+        for topic, count in contents.left_out.items():
+            print(f"warning: {count} {topic} messages break the contract (no joint {args.axle!r} or too few "
+                  "entries): left out", file=sys.stderr)
         metrics = run_metrics(traces)
     except (BagError, ValueError) as exc:
         print(f"error: {exc}", file=sys.stderr)

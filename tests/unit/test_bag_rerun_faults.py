@@ -122,3 +122,34 @@ def test_evaluate_names_a_topic_of_the_wrong_type(recorded, tmp_path, topic):
         with pytest.raises(BagError, match=f"{topic[1:]} is std_msgs/msg/Float64.*sensor_msgs/msg/JointState"):
             traces(faulty)
     assert E.evaluate_main([str(faulty)]) == 2
+
+
+def test_evaluate_leaves_out_wheel_speeds_that_break_the_contract_with_a_warning(recorded, tmp_path, capsys):
+    """A bag without ground_truth (the slip from the measured wheel_speed and vehicle_velocity) in
+    which some wheel_speed messages lack the axle's joint: those samples are left out and counted in
+    a warning, the rest is evaluated (before: one such message failed the whole bag)."""
+    from railslip_sim.evaluation import bag_evaluation as E
+
+    bag, _ = recorded
+    measured = rewrite(bag, tmp_path / "measured", lambda t, i, typ, data: (typ, data))
+    writer, seen = BagWriter(tmp_path / "faulty"), set()
+    for msg in BagReader(measured):
+        if msg.topic == "/ground_truth":
+            continue
+        if msg.topic not in seen:
+            seen.add(msg.topic)
+            writer.add_topic(msg.topic, msg.type, [])
+        data = msg.data
+        if msg.topic == "/wheel_speed":
+            js = deserialize_message(data, JointState)
+            if C.stamp_ns(js) // 1_000_000 in BAD:
+                js.name, js.velocity = [], []
+                data = serialize_message(js)
+        writer.write(msg.topic, msg.log_time_ns, data, msg.log_time_ns)
+    writer.close()
+    traces, contents = E.traces_from_bag(tmp_path / "faulty")
+    assert contents.left_out == {"wheel_speed": len(BAD)}
+    good, _ = E.traces_from_bag(measured)
+    assert traces["t_s"].size == good["t_s"].size - len(BAD)
+    E.evaluate_main([str(tmp_path / "faulty")])  # 0.4 s: too short for the metrics' 0.5 s transient (exit 2)
+    assert f"{len(BAD)} wheel_speed messages break the contract" in capsys.readouterr().err
