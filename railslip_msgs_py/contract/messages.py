@@ -116,6 +116,9 @@ def _joint_sample(msg: JointState, axle: str, topic: str, field: str) -> Sample:
     values = getattr(msg, field)
     if index >= len(values):
         raise ContractError(f"{topic}: {field} has {len(values)} entries, joint {axle!r} is #{index}")
+    if len(values) != len(msg.name):  # sensor_msgs/JointState: every array as long as name, or empty
+        raise ContractError(f"{topic}: {field} has {len(values)} entries for {len(msg.name)} names "
+                            "(sensor_msgs/JointState: the same size as name, or empty)")
     return Sample(stamp_ns(msg), float(values[index]))
 
 

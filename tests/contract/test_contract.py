@@ -52,6 +52,16 @@ def test_contract_errors():
     msg.velocity = []
     with pytest.raises(C.ContractError, match="velocity has 0 entries"):
         C.wheel_speed_from_msg(msg)
+    # arrays of another length than name (sensor_msgs/JointState: the same size, or empty): which
+    # value is whose cannot be known; before, a velocity [17.6, 3.0] for one name was taken as axle_1's
+    msg.velocity = [17.6, 3.0]
+    with pytest.raises(C.ContractError, match="velocity has 2 entries for 1 names"):
+        C.wheel_speed_from_msg(msg)
+    two = C.wheel_speeds_msg(0, ["axle_1", "axle_2"], [17.6, 17.5], [1000.0, 1000.0])
+    two.effort = [1000.0]
+    assert C.wheel_speed_from_msg(two, "axle_2").value == 17.5  # effort not read: only velocity counts
+    with pytest.raises(C.ContractError, match="effort has 1 entries for 2 names"):
+        C.wheel_speed_effort_from_msg(two, "axle_1")
     with pytest.raises(C.ContractError, match="refusing"):
         C.torque_command_msg(0, math.nan)
 
