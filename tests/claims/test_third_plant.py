@@ -12,7 +12,7 @@ import yaml
 from cases import CONFIG, TESTS
 
 from railslip_control.runtime.parameters import load_params_file, make_law
-from railslip_sim.evaluation.suite import run_case
+from railslip_sim.evaluation.suite import run_case, run_configured
 from railslip_sim.scenarios.loader import load_scenario
 from railslip_sim.scenarios.runner import run_closed_loop
 
@@ -38,7 +38,11 @@ def test_the_suite_runs_it_and_uses_its_ideal_stopping_distance(tmp_path):
                                          stop_below_m_s=5.0, duration_s=3.0)
     braking = tmp_path / "braking.yaml"
     braking.write_text(yaml.safe_dump(doc))
-    result = run_case("slip_torque_input", braking)
+    # the controller is told its drive's lag, as docs/parameters.md says (limits.drive_lag_s): the
+    # EP07 file's 0.3 s makes the braking safety look ~0.2 s ahead on a drive that has no lag, and
+    # its counter-torque then releases every braking torque early (no stop within 3 s)
+    values = {**load_params_file(CONFIG / "ep07_slip_torque_input.yaml"), "limits.drive_lag_s": 0.0}
+    result = run_configured("slip_torque_input", values, load_scenario(braking), braking.stem)
     # the ideal is the closed form (v0^2 - v_stop^2) / (2 mu_max g) = 6.63 m; the torque-input law
     # brings the slip from -0.05 to the peak in ~20 ms and holds it there, so the run is at most 3 %
     # longer (1.0 % seen: the start's 20 ms of a 1.02 s stop)
