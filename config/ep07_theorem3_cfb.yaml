@@ -10,7 +10,7 @@
 # Kalman filter (the figures of docs/adhesion_loss.md were measured with these).
 /**:
   ros__parameters:
-    limits: {brake_envelope: false}  # the braking safety's envelope off: it would hold the slip below s_d under ~4 m/s on a wet rail (docs/adhesion_loss.md, braking)
+    limits: {brake_envelope: true}  # the braking safety's envelope (issue 14): without it 3 of 100 drawn brakes (50 per law, 2.6-3.6 m/s, tau 0.12-0.22 s) turned the wheel backwards; the adhesion-loss report is the same to the bit with it
     base_params_file: ep07_controller.yaml
     law: theorem3_cfb
     gains: {filter_rate_margin: 0.7}

@@ -6,6 +6,7 @@
   ros__parameters:
     base_params_file: ep07_controller.yaml
     law: theorem3
+    limits: {brake_envelope: false, drive_lag_s: 0.05}  # the braking safety plans with this drive's lag
     gains:
       gamma: [45.0, 3.0, 3.0]
       tau0_s: 0.033

@@ -9,6 +9,7 @@
   ros__parameters:
     base_params_file: ep07_controller.yaml
     law: theorem3_cfb
+    limits: {brake_envelope: true, drive_lag_s: 0.05}  # the braking safety plans with this drive's lag
     gains: {filter_rate_margin: 1.0, tau0_s: 0.033}
     supervisor: {enabled: true, glide_rate_1_s: 60.0, hold_s: 0.1, hand_back: peak_seeking, rail_return_margin: 0.02,
                  recovery_fraction: 0.55,

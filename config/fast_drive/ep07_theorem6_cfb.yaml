@@ -9,6 +9,7 @@
   ros__parameters:
     base_params_file: ep07_controller.yaml
     law: theorem6_cfb
+    limits: {brake_envelope: true, drive_lag_s: 0.05}  # the braking safety plans with this drive's lag
     gains:
       gamma: [0.3, 0.02, 0.02]
       adaptation_reference_speed_m_s: 0.0

@@ -137,8 +137,9 @@ CONTROLLER_PARAMETERS: tuple[ParamSpec, ...] = (
     _p("limits.command_play_noise_gain", _L.command_play_noise_gain, "-", "c: the play's width is min(w, c x the "
        "running mean of the command's |second difference|), no play without noise (0: w fixed)", lo=0.0, hi=1e3),
     _p("limits.drive_lag_s", _L.drive_lag_s, "s", "the drive's torque lag the braking safety plans with: it "
-       "predicts the wheel speed over the time its counter-torque needs to undo the braking torque (the drive's or "
-       "above)", lo=0.0, hi=10.0),
+       "predicts the wheel speed over the time its counter-torque needs to undo the braking torque; set the drive's "
+       "own: a longer one releases braking early (a lag-free axle braked with 0.3 s did not stop within 3 s, with 0 s "
+       "it stopped 0.04 % beyond the ideal)", lo=0.0, hi=10.0),
     _p("limits.lock_adhesion_fraction", _L.lock_adhesion_fraction, "-", "braking safety: the fraction of the "
        "torque the rail carries now that it counts on while a wheel locks (0: none, safe on any rail)", lo=0.0, hi=1.0),
     _p("limits.brake_envelope", _L.brake_envelope, "-", "braking safety: limit a braking command to what its "

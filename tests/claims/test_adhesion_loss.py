@@ -125,8 +125,9 @@ def test_the_bang_bang_bound_is_below_every_law_and_the_fast_drive_configs_are_d
         slow = load_params_file(CONFIG / f"ep07_{name}.yaml")
         assert fast["gains.tau0_s"] == 0.033
         drive_matched = {"gains.tau0_s", "gains.filter_rate_margin", "supervisor.glide_rate_1_s",
-                         "supervisor.landing_lag_s"} if (
-            name.endswith("_cfb")) else {"gains.tau0_s"}
+                         "supervisor.landing_lag_s", "limits.drive_lag_s"} if (
+            name.endswith("_cfb")) else {"gains.tau0_s", "limits.drive_lag_s"}
+        assert fast["limits.drive_lag_s"] == 0.05  # the braking safety's look-ahead (docs/parameters.md)
         assert {k for k in fast if fast[k] != slow[k]} == drive_matched
 
 
