@@ -214,3 +214,26 @@ def test_without_numba_or_with_railslip_compiled_0_the_readable_loop_runs(block_
                            dataclasses.replace(cfg.scenario, duration_s=0.3), kernel=True)
     np.testing.assert_allclose(fast["slip"], slip, rtol=1e-9, atol=1e-12)
     np.testing.assert_allclose(fast["torque_command_nm"], torque, rtol=1e-9, atol=1e-9)
+
+
+@pytest.mark.parametrize("law_file", ["ep07_pi_slip.yaml", "ep07_slip_torque_input.yaml"])
+def test_kernel_equals_the_readable_loop_where_the_braking_envelope_acts(law_file):
+    """The braking safety's envelope (limits.brake_envelope, on in these configs) and its closed-form
+    fall (counter_drop_rad_s, mirrored in the kernel): braking from 4 m/s on the wet rail of
+    braking_low_adhesion, where the envelope limits the braking torque (the same run without it differs)."""
+    cfg = load_scenario(CONFIG / "suite" / "braking_low_adhesion.yaml")
+    scenario = dataclasses.replace(cfg.scenario, duration_s=1.5, v0_m_s=4.0)
+    runs = {}
+    for envelope in (True, False):
+        values = {**load_params_file(CONFIG / law_file), "limits.brake_envelope": envelope}
+
+        def make():
+            plant = cfg.make_plant()
+            plant.reset(v0_m_s=4.0, s0=cfg.scenario.s0)
+            return plant, make_law(values), make_estimator(values), make_supervisor(values)
+        assert K.coverage(*make()) is None
+        runs[envelope] = both(make, scenario)
+    fast, slow, ok, orr = runs[True]
+    assert_same(fast, slow)
+    assert_same_state(ok, orr)
+    assert not np.array_equal(slow["torque_command_nm"], runs[False][1]["torque_command_nm"])  # it acted
