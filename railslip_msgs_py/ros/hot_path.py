@@ -124,6 +124,7 @@ class HotLoop:
         self.waits = 0  # waits on the hot wait set
         self.empty_waits = 0  # ... that handed over no message (timeouts, or a message another took)
         self.last_hot = 0  # input messages (not /clock) the last wait handed over
+        self.rescued = 0  # ... taken by :meth:`rescue`: queued, but no wait had reported them
         self._wait_set = None
         self._held: tuple = ()
         self._clock_subs: list = []
@@ -193,9 +194,22 @@ class HotLoop:
             self.taken += 1
             sub.callback(taken[0])
 
+    def rescue(self) -> int:
+        """Take what is queued on the hot subscriptions although no wait reported it (each period,
+        before its work; an empty take costs microseconds). A wait set that misses a sample's
+        wake-up would otherwise leave it in the reader for good: seen once in a lockstep run under
+        load, the controller's wait never reported drive_state sample 863 and both nodes waited
+        for 413 s, until a re-send of the sample (simulator_node, lockstep_timeout_s) came."""
+        n = 0
+        for sub in self._held:
+            n += self._take_all(sub)
+        self.rescued += n
+        return n
+
     def summary(self) -> str:
         return (f"hot loop: {self.taken} messages taken from the input wait set in {self.waits} waits "
-                f"({self.empty_waits} without a message), {self.served} executor callbacks served between samples")
+                f"({self.empty_waits} without a message, {self.rescued} taken unreported), {self.served} "
+                "executor callbacks served between samples")
 
     def due(self) -> bool:
         return time.monotonic_ns() >= self._next_ns
@@ -215,6 +229,7 @@ class HotLoop:
         ready callbacks."""
         now = time.monotonic_ns()
         self._next_ns = max(self._next_ns + self.period_ns, now)
+        self.rescue()
         if self.on_period is not None:
             self.on_period()
         if now < self._next_executor_ns:

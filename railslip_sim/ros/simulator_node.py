@@ -121,7 +121,7 @@ class SimulatorNode(Node):
         self.started = False
         self.done = Future()
         self.commands_received = 0
-        self.resent, self._resent_wall, self._in_flight = 0, 0.0, []  # lockstep re-sends of the sample in flight
+        self.resent, self._sent_wall, self._in_flight = 0, time.monotonic(), []  # lockstep re-sends of the sample in flight
         self.started_wall = time.monotonic()
         self.started_cpu = time.process_time()
         self.last_command_wall = time.monotonic()
@@ -183,6 +183,7 @@ class SimulatorNode(Node):
         computes meanwhile, it is off the step's critical path."""
         t_ns = self.k * self.period_ns
         sent = self._in_flight = []  # what a lockstep re-send publishes again (on_lockstep_tick)
+        self._sent_wall = time.monotonic()  # when the sample in flight went out (its answer's wait)
         if self.k % self._clock_every == 0:
             clock = self._clock_msg
             clock.clock.sec, clock.clock.nanosec = divmod(t_ns, 1_000_000_000)
@@ -349,13 +350,17 @@ class SimulatorNode(Node):
                 self.publish_sample()
             return
         now = time.monotonic()
-        silent, timeout = now - self.last_command_wall, self.values["lockstep_timeout_s"]
-        if self.awaiting and silent > timeout and now - max(self._resent_wall, self.last_command_wall) > timeout:
+        # how long the sample in flight (or its last re-send) has waited for its answer; not the
+        # time since any command: a controller whose frozen-clock watchdog speaks (a ramp every
+        # 10 ms, then 0 N m once a second, stamped with an earlier sample) answers nothing, and
+        # counting those kept the re-send from ever coming (a lost sample waited for ever)
+        silent, timeout = now - self._sent_wall, self.values["lockstep_timeout_s"]
+        if self.awaiting and silent > timeout:
             # The sample in flight again, unchanged (same stamp, same values): a controller that
             # matched only after it went out (volatile: never delivered; the start waited for
             # wait_for_subscribers, which a recorder alone can meet) gets it now; one that has it
             # counts it as repeated and goes on. Without it lockstep waited for ever.
-            self._resent_wall = now
+            self._sent_wall = now
             self.resent += 1
             for pub, msg in self._in_flight:
                 pub.publish(msg)

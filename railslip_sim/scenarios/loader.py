@@ -91,8 +91,9 @@ NODE_PARAMETERS: tuple[ParamSpec, ...] = (
           "(tests of the node chain on a loaded machine)", read_only=True),
     param("clock_publish_every", 1, "-", "publish /clock at every this many samples (the stamps carry the time; "
           "a use_sim_time node's clock then moves in steps of this many periods)", lo=1, read_only=True),
-    param("lockstep_timeout_s", 2.0, "s", "lockstep: no command for the sample in flight for this long (wall clock): warn and "
-          "send that sample again, unchanged (a controller that matched after it went out gets it)",
+    param("lockstep_timeout_s", 2.0, "s", "lockstep: no answer to the sample in flight for this long since it (or its last "
+          "re-send) went out (wall clock; a watchdog's commands are no answer): warn and send that sample again, "
+          "unchanged (a controller that matched after it went out, or missed it, gets it)",
           lo=0.0, lo_open=True),
     param("exit_when_done", True, "-", "stop the node at the end of the scenario", read_only=True),
     param("wait_for_subscribers", 1, "-", "start once each sensor topic has this many subscribers "

@@ -106,3 +106,41 @@ def test_clock_alone_is_not_a_sample_answered():
         source.destroy_node()
     finally:
         rclpy.shutdown(context=context)
+
+
+def test_each_period_takes_what_is_queued_on_a_hot_subscription_although_no_wait_reported_it():
+    """A sample whose wake-up a wait missed is not left in the reader: each period's work first
+    takes what is queued on the hot subscriptions (seen once under load: the controller's wait
+    never reported a drive_state sample and lockstep stood still). Here no wait runs after the
+    publish at all; only the period's work does, and it takes the sample, counted as rescued."""
+    from std_msgs.msg import Float64
+
+    from railslip_msgs_py.ros.hot_path import HotCallbackGroup
+
+    context = rclpy.Context()
+    rclpy.init(context=context, domain_id=next_domain_id())
+    try:
+        node = rclpy.create_node("hot_loop_rescue", context=context)
+        source = rclpy.create_node("hot_loop_rescue_source", context=context)
+        got = []
+        sub = node.create_subscription(Float64, "hot_input", lambda m: got.append(m.data), 10,
+                                       callback_group=HotCallbackGroup())
+        executor = SingleThreadedExecutor(context=context)
+        executor.add_node(node)
+        hot = HotLoop(node, executor, lambda: (sub,), 0.01)
+        pub = source.create_publisher(Float64, "hot_input", 10)
+        end = time.monotonic() + 10.0
+        while pub.get_subscription_count() < 1 and time.monotonic() < end:
+            time.sleep(0.01)
+        assert hot.wait_once(0) == 0  # the loop's wait set holds the subscription; nothing queued
+        pub.publish(Float64(data=2.5))
+        while not got and time.monotonic() < end:
+            hot.serve()  # the period's work only: never a wait
+            time.sleep(0.005)
+        assert got == [2.5] and hot.rescued == 1 and hot.taken == 1
+        assert hot.rescue() == 0  # taken once
+        executor.shutdown()
+        node.destroy_node()
+        source.destroy_node()
+    finally:
+        rclpy.shutdown(context=context)

@@ -360,6 +360,50 @@ def test_lockstep_resends_the_sample_in_flight_to_a_controller_that_matched_afte
     assert ctl.poll() is None
 
 
+LOSE_ONE_SAMPLE = """
+import sys
+from railslip_control.ros import controller_node as node_module
+
+original, count = node_module.ControllerNode.on_drive_state, [0]
+
+def on_drive_state(self, msg):  # the 30th drive_state lost on its way in (as a missed wake-up)
+    count[0] += 1
+    if count[0] != 30:
+        original(self, msg)
+
+node_module.ControllerNode.on_drive_state = on_drive_state
+sys.exit(node_module.main(sys.argv))
+"""
+
+
+def test_lockstep_resends_a_lost_sample_while_the_controllers_watchdog_speaks(ros, tmp_path):
+    """A sample in flight that the controller never got: its frozen-clock watchdog then publishes
+    (a ramp every 10 ms, then 0 N m once a second, stamped with an earlier sample). Before, every
+    such command reset the simulator's silence timer, so with the default lockstep_timeout_s
+    (2 s) the re-send never came and lockstep waited for ever (seen once in CI under load, 413 s);
+    the timer now runs from when the sample in flight went out. Judged by counts in the logs."""
+    import subprocess
+    import sys
+
+    script = tmp_path / "lossy_controller.py"
+    script.write_text(LOSE_ONE_SAMPLE)
+    log = open(tmp_path / "lossy.log", "w")
+    env = dict(os.environ, PYTHONPATH=str(CONFIG.parent), PYTHONUNBUFFERED="1")
+    ctl = subprocess.Popen([sys.executable, str(script), "--ros-args", "--params-file", str(CONFIG / "ep07_theorem3.yaml"),
+                            *[a for p in ("start_enabled:=true", "use_sim_time:=true", "input_topics:=drive_state")
+                              for a in ("-p", p)]], env=env, stdout=log, stderr=subprocess.STDOUT)
+    ctl.log_path = log.name
+    ros.procs.append(ctl)
+    ros.spin_until(lambda: ros.node.count_subscribers(C.DRIVE_STATE) > 0, 30.0, "the controller on drive_state")
+    sim = ros.start("railslip_sim.ros.simulator_node", short_scenario(tmp_path, 0.1), "inputs:=drive_state")
+    ros.spin_until(lambda: sim.poll() is not None, 40.0, "the simulator's end (a lost sample re-sent)")
+    text = ros.log(sim)
+    assert sim.returncode == 0 and "scenario done: 100 steps" in text and "1 samples re-sent" in text, text[-2000:]
+    assert "no torque command for sample 29" in text, text[-2000:]
+    assert "no wheel_speed for" in ros.log(ctl)  # its watchdog spoke meanwhile
+    assert ctl.poll() is None
+
+
 CRASH_AFTER_COMMANDS = """
 import sys
 from railslip_control.ros import controller_node as node_module
