@@ -17,9 +17,9 @@ import time
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
-sys.path[:0] = [str(HERE.parent), str(HERE.parent / "claims")]
+sys.path[:0] = [str(HERE.parent)]
 
-from test_braking_safety import BRAKING, run_braking  # noqa: E402
+from claims.test_braking_safety import BRAKING, run_braking  # noqa: E402
 
 from railslip_control.laws.registry import LAWS  # noqa: E402
 from railslip_sim.scenarios.loader import load_scenario  # noqa: E402
