@@ -86,10 +86,22 @@ class FourAxleMonitor:
                                 dict(zip(msg.name, (float(e) for e in msg.effort))))  # stamped with it
             return callback
 
-        self.node.create_subscription(JointState, "/" + C.GROUND_TRUTH, lambda m: self.truth.__setitem__(
+        self._truth_args = (JointState, "/" + C.GROUND_TRUTH, lambda m: self.truth.__setitem__(
             C.stamp_ns(m), C.named_vector_from_msg(m)), qos)
-        self.node.create_subscription(JointState, "/" + C.TORQUE_COMMAND, by_joint(self.commands), qos)
-        self.node.create_subscription(JointState, "/" + C.TRACTION_DEMAND, by_joint(self.demand), qos)
+        self.truth_sub = None  # opened by open_truth(), once the other two have matched their publishers
+        self.commands_sub = self.node.create_subscription(JointState, "/" + C.TORQUE_COMMAND,
+                                                          by_joint(self.commands), qos)
+        self.demand_sub = self.node.create_subscription(JointState, "/" + C.TRACTION_DEMAND, by_joint(self.demand), qos)
+
+    def open_truth(self) -> None:
+        """The ground-truth subscription, whose match starts the simulator (wait_for_ground_truth_subscribers).
+        Opened only once this node's torque_command and traction_demand readers have matched their
+        writers (the simulator's demand, every controller's command): a writer counts a reader as
+        matched before the reader knows the writer, and the simulator, started on that, ran a whole
+        0.2 s case while this node's readers still dropped its samples (1 of 200 stamps collected,
+        once under load). The simulator's writers are then known here, so the truth reader matches
+        its writer as it is created."""
+        self.truth_sub = self.node.create_subscription(*self._truth_args)
 
     def spin_for(self, seconds: float) -> None:
         end = time.monotonic() + seconds
@@ -173,6 +185,11 @@ def run_four_axle_ros(scenario_path: Path, controller_path: Path, run_dir: Path,
             env=env, stdout=sim_log, stderr=subprocess.STDOUT)
         procs.insert(0, simulator)
         started = time.monotonic()
+        while monitor.demand_sub.get_publisher_count() < 1 or monitor.commands_sub.get_publisher_count() < len(procs) - 1:
+            monitor.spin_for(0.02)
+            if simulator.poll() is not None or time.monotonic() - started > timeout_s:
+                raise RuntimeError(f"the simulator and controllers did not come up; see {run_dir}")
+        monitor.open_truth()
         while simulator.poll() is None:
             monitor.spin_for(0.1)
             for proc in procs[1:]:
