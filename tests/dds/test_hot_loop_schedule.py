@@ -67,80 +67,76 @@ def test_the_executor_is_polled_every_executor_period_not_every_tick(loop):
     assert len(ticks) == 6 and len(polls) == 2
 
 
-def test_clock_alone_is_not_a_sample_answered():
-    """The hot loop also takes /clock (use_sim_time): a wait that handed over /clock alone leaves
-    the due work waiting for the input sample that follows it."""
-    from rosgraph_msgs.msg import Clock
+@pytest.fixture
+def pair():
+    """A node whose hot loop waits on ``hot_input`` (a Float64 subscription in HotCallbackGroup, the
+    values it got in ``got``) and a source node beside it, in one context of their own."""
     from std_msgs.msg import Float64
 
     from railslip_msgs_py.ros.hot_path import HotCallbackGroup
 
     context = rclpy.Context()
     rclpy.init(context=context, domain_id=next_domain_id())
+    node = rclpy.create_node("hot_loop_node", context=context)
+    source = rclpy.create_node("hot_loop_source", context=context)
+    got = []
+    sub = node.create_subscription(Float64, "hot_input", lambda m: got.append(m.data), 10,
+                                   callback_group=HotCallbackGroup())
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+    hot = HotLoop(node, executor, lambda: (sub,), 0.01)
+    pub = source.create_publisher(Float64, "hot_input", 10)
     try:
-        node = rclpy.create_node("hot_loop_clock", context=context)
-        source = rclpy.create_node("hot_loop_source", context=context)
-        got = []
-        node.create_subscription(Clock, "/clock", lambda m: got.append("clock"), 10)
-        sub = node.create_subscription(Float64, "hot_input", lambda m: got.append("input"), 10,
-                                       callback_group=HotCallbackGroup())
-        executor = SingleThreadedExecutor(context=context)
-        executor.add_node(node)
-        hot = HotLoop(node, executor, lambda: (sub,), 0.01)
-        clock_pub = source.create_publisher(Clock, "/clock", 10)
-        input_pub = source.create_publisher(Float64, "hot_input", 10)
-        end = time.monotonic() + 10.0
-        while (clock_pub.get_subscription_count() < 1 or input_pub.get_subscription_count() < 1) and \
-                time.monotonic() < end:
-            time.sleep(0.01)
-        clock_pub.publish(Clock())
-        while "clock" not in got and time.monotonic() < end:
-            hot.wait_once(100_000_000)
-        assert got == ["clock"] and hot.last_hot == 0
-        input_pub.publish(Float64(data=1.0))
-        while "input" not in got and time.monotonic() < end:
-            hot.wait_once(100_000_000)
-        assert got == ["clock", "input"] and hot.last_hot == 1
+        yield node, source, hot, pub, got
+    finally:
         executor.shutdown()
         node.destroy_node()
         source.destroy_node()
-    finally:
         rclpy.shutdown(context=context)
 
 
-def test_each_period_takes_what_is_queued_on_a_hot_subscription_although_no_wait_reported_it():
+def matched(*publishers, timeout_s: float = 10.0) -> float:
+    """Wait until every publisher has its subscriber; the deadline the test's waits share."""
+    end = time.monotonic() + timeout_s
+    while any(p.get_subscription_count() < 1 for p in publishers) and time.monotonic() < end:
+        time.sleep(0.01)
+    return end
+
+
+def test_clock_alone_is_not_a_sample_answered(pair):
+    """The hot loop also takes /clock (use_sim_time): a wait that handed over /clock alone leaves
+    the due work waiting for the input sample that follows it."""
+    from rosgraph_msgs.msg import Clock
+    from std_msgs.msg import Float64
+
+    node, source, hot, input_pub, got = pair
+    node.create_subscription(Clock, "/clock", lambda m: got.append("clock"), 10)
+    hot.serve_clock()
+    clock_pub = source.create_publisher(Clock, "/clock", 10)
+    end = matched(clock_pub, input_pub)
+    clock_pub.publish(Clock())
+    while "clock" not in got and time.monotonic() < end:
+        hot.wait_once(100_000_000)
+    assert got == ["clock"] and hot.last_hot == 0
+    input_pub.publish(Float64(data=1.0))
+    while 1.0 not in got and time.monotonic() < end:
+        hot.wait_once(100_000_000)
+    assert got == ["clock", 1.0] and hot.last_hot == 1
+
+
+def test_each_period_takes_what_is_queued_on_a_hot_subscription_although_no_wait_reported_it(pair):
     """A sample whose wake-up a wait missed is not left in the reader: each period's work first
     takes what is queued on the hot subscriptions (seen once under load: the controller's wait
     never reported a drive_state sample and lockstep stood still). Here no wait runs after the
     publish at all; only the period's work does, and it takes the sample, counted as rescued."""
     from std_msgs.msg import Float64
 
-    from railslip_msgs_py.ros.hot_path import HotCallbackGroup
-
-    context = rclpy.Context()
-    rclpy.init(context=context, domain_id=next_domain_id())
-    try:
-        node = rclpy.create_node("hot_loop_rescue", context=context)
-        source = rclpy.create_node("hot_loop_rescue_source", context=context)
-        got = []
-        sub = node.create_subscription(Float64, "hot_input", lambda m: got.append(m.data), 10,
-                                       callback_group=HotCallbackGroup())
-        executor = SingleThreadedExecutor(context=context)
-        executor.add_node(node)
-        hot = HotLoop(node, executor, lambda: (sub,), 0.01)
-        pub = source.create_publisher(Float64, "hot_input", 10)
-        end = time.monotonic() + 10.0
-        while pub.get_subscription_count() < 1 and time.monotonic() < end:
-            time.sleep(0.01)
-        assert hot.wait_once(0) == 0  # the loop's wait set holds the subscription; nothing queued
-        pub.publish(Float64(data=2.5))
-        while not got and time.monotonic() < end:
-            hot.serve()  # the period's work only: never a wait
-            time.sleep(0.005)
-        assert got == [2.5] and hot.rescued == 1 and hot.taken == 1
-        assert hot.rescue() == 0  # taken once
-        executor.shutdown()
-        node.destroy_node()
-        source.destroy_node()
-    finally:
-        rclpy.shutdown(context=context)
+    _, _, hot, pub, got = pair
+    end = matched(pub)
+    assert hot.wait_once(0) == 0  # the loop's wait set holds the subscription; nothing queued
+    pub.publish(Float64(data=2.5))
+    while not got and time.monotonic() < end:
+        hot.serve()  # the period's work only: never a wait
+        time.sleep(0.005)
+    assert got == [2.5] and hot.rescued == 1 and hot.taken == 1
+    assert hot.rescue() == 0  # taken once
