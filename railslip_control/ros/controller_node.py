@@ -47,6 +47,7 @@ from geometry_msgs.msg import AccelStamped, TwistStamped, Vector3Stamped
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
+from rclpy.event_handler import PublisherEventCallbacks
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.lifecycle import LifecycleNode, TransitionCallbackReturn
@@ -105,8 +106,11 @@ class ControllerNode(LifecycleNode):
         if applied:
             self.get_logger().info("scheduling: " + ", ".join(applied))
         quiet = quiet_publisher
-        self.torque_pub = self.create_publisher(JointState, C.TORQUE_COMMAND, command_qos(), event_callbacks=quiet())
-        self.state_pub = self.create_publisher(JointState, C.CONTROLLER_STATE, output_qos(), event_callbacks=quiet())
+        # a reader matched or lost on an output: /diagnostics at once (its `<topic>_readers`), so a
+        # gateway or recorder knows this node's writer will deliver to it before the first sample
+        on_match = PublisherEventCallbacks(matched=lambda _info: self.publish_diagnostics(), use_default_callbacks=False)
+        self.torque_pub = self.create_publisher(JointState, C.TORQUE_COMMAND, command_qos(), event_callbacks=on_match)
+        self.state_pub = self.create_publisher(JointState, C.CONTROLLER_STATE, output_qos(), event_callbacks=on_match)
         self.diag_pub = self.create_publisher(DiagnosticArray, C.DIAGNOSTICS, 10, event_callbacks=quiet())
         # the hot path reuses its two outgoing messages (no per-step message or list of names built)
         self._torque_msg = C.torque_command_msg(0, 0.0, self.axle)
@@ -428,7 +432,9 @@ class ControllerNode(LifecycleNode):
         statuses = []
         for i, joint in enumerate(self.joints):
             status = DiagnosticStatus(name="railslip_controller", hardware_id=joint)
-            kv = [KeyValue(key="lifecycle", value=self.lifecycle)]
+            kv = [KeyValue(key="lifecycle", value=self.lifecycle),  # readers this node's writers have matched
+                  KeyValue(key="torque_command_readers", value=str(self.torque_pub.get_subscription_count())),
+                  KeyValue(key="controller_state_readers", value=str(self.state_pub.get_subscription_count()))]
             if not self.cores:
                 status.level = DiagnosticStatus.ERROR if self.config_error else DiagnosticStatus.WARN
                 status.message = self.config_error or f"{self.lifecycle}: not configured"

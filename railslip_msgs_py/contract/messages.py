@@ -212,6 +212,22 @@ def merge_answers(answers: dict[str, float], row: dict[str, float]) -> dict[str,
     return answers
 
 
+# -- the controller's /diagnostics -----------------------------------------------------------
+OUTPUT_READER_KEYS = {"torque_command_readers": TORQUE_COMMAND, "controller_state_readers": CONTROLLER_STATE}
+
+
+def output_readers(msg) -> dict[str, dict[str, int]]:
+    """{joint: {topic: readers}} from a controller's DiagnosticArray: how many readers the node's
+    torque_command and controller_state writers have matched (a writer delivers only to a reader it
+    has matched; a reader may know the writer before). Statuses of other nodes are left out."""
+    out: dict[str, dict[str, int]] = {}
+    for status in msg.status:
+        counts = {OUTPUT_READER_KEYS[kv.key]: int(kv.value) for kv in status.values if kv.key in OUTPUT_READER_KEYS}
+        if status.name.startswith("railslip_controller") and counts:
+            out[status.hardware_id] = counts
+    return out
+
+
 # -- the driver's demand ----------------------------------------------------------------------
 def traction_demand_msg(t_ns: int, joints, torques_nm) -> JointState:
     """traction_demand: effort[i] = the driver's torque demand D for ``joints[i]`` [N m] at the

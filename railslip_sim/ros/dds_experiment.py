@@ -64,6 +64,7 @@ class Monitor:
 
     def __init__(self) -> None:
         import rclpy
+        from diagnostic_msgs.msg import DiagnosticArray
         from geometry_msgs.msg import Vector3Stamped
         from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
         from sensor_msgs.msg import JointState
@@ -101,17 +102,21 @@ class Monitor:
                 a.add_desired_slip(desired.stamp_ns, desired.value)
 
         self.node.create_subscription(JointState, C.DRIVE_STATE, on_drive_state, qos)
+        self.readers: dict[str, dict[str, int]] = {}  # joint -> {output topic: readers its writer matched}
+        self.node.create_subscription(DiagnosticArray, C.DIAGNOSTICS, lambda m: self.readers.update(C.output_readers(m)), 50)
 
     def wait_for_controller(self, proc: subprocess.Popen, timeout_s: float, listeners: int = 1) -> None:
-        """Until the controller's outputs are discovered and have ``listeners`` subscribers (this
-        monitor, the recorder), so that no early sample is missed."""
+        """Until the controller's outputs are discovered and its writers have matched ``listeners``
+        readers (this monitor, the recorder), so that no early sample is missed: the controller says
+        so in /diagnostics (``torque_command_readers``, ``controller_state_readers``); the graph here
+        shows only that this side knows the writers."""
         from railslip_msgs_py.contract import messages as C
 
         n = self.node
         end = time.monotonic() + timeout_s
         while not (n.count_publishers(C.TORQUE_COMMAND) and n.count_publishers(C.CONTROLLER_STATE)
-                   and n.count_subscribers(C.TORQUE_COMMAND) >= listeners
-                   and n.count_subscribers(C.CONTROLLER_STATE) >= listeners):
+                   and any(min(r.get(C.TORQUE_COMMAND, 0), r.get(C.CONTROLLER_STATE, 0)) >= listeners
+                           for r in self.readers.values())):
             if proc.poll() is not None:
                 raise RuntimeError(f"the controller exited at start (code {proc.returncode})")
             if time.monotonic() > end:

@@ -36,6 +36,7 @@ import numpy as np
 from railslip_control.paths import config_dir
 from railslip_control.runtime.parameters import load_params_file
 from railslip_control.supervision.vehicle import VEHICLE_CONTROLS
+from railslip_msgs_py.contract.names import TORQUE_COMMAND
 from railslip_sim.ros.dds_experiment import default_domain_id, isolated_env, node_command, stop
 from railslip_sim.scenarios.loader import load_scenario
 
@@ -68,6 +69,7 @@ class FourAxleMonitor:
     def __init__(self, joints: tuple[str, ...]) -> None:
         import rclpy
         from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+        from diagnostic_msgs.msg import DiagnosticArray
         from sensor_msgs.msg import JointState
 
         from railslip_msgs_py.contract import messages as C
@@ -92,15 +94,25 @@ class FourAxleMonitor:
         self.commands_sub = self.node.create_subscription(JointState, "/" + C.TORQUE_COMMAND,
                                                           by_joint(self.commands), qos)
         self.demand_sub = self.node.create_subscription(JointState, "/" + C.TRACTION_DEMAND, by_joint(self.demand), qos)
+        self.readers: dict[str, dict[str, int]] = {}  # joint -> {output topic: readers its writer matched}
+        self.node.create_subscription(DiagnosticArray, C.DIAGNOSTICS,
+                                      lambda m: self.readers.update(C.output_readers(m)), 50)
+
+    def commands_delivered(self, readers: int) -> bool:
+        """Every joint's controller reports (/diagnostics) that its torque_command writer has matched
+        ``readers`` readers (this node's and the simulator's): only then does it deliver to this node.
+        Its reader knowing the writer is not enough; a writer matches a reader on its own side, later
+        under load (the first 4-16 of 200 commands were lost here with two CPU hogs, before this wait)."""
+        return all(self.readers.get(j, {}).get(TORQUE_COMMAND, 0) >= readers for j in self.joints)
 
     def open_truth(self) -> None:
         """The ground-truth subscription, whose match starts the simulator (wait_for_ground_truth_subscribers).
-        Opened only once this node's torque_command and traction_demand readers have matched their
-        writers (the simulator's demand, every controller's command): a writer counts a reader as
-        matched before the reader knows the writer, and the simulator, started on that, ran a whole
-        0.2 s case while this node's readers still dropped its samples (1 of 200 stamps collected,
-        once under load). The simulator's writers are then known here, so the truth reader matches
-        its writer as it is created."""
+        Opened only once this node's torque_command and traction_demand readers know their writers
+        (the simulator's demand, every controller's command) and every controller's command writer
+        knows this node's reader (commands_delivered): the simulator, started on a match, ran a whole
+        0.2 s case while this node still dropped the controllers' first answers (1 of 200 stamps
+        collected, once under load). The simulator announced its demand writer before its truth
+        writer, so it has matched this node's demand reader before the truth reader."""
         self.truth_sub = self.node.create_subscription(*self._truth_args)
 
     def spin_for(self, seconds: float) -> None:
@@ -185,7 +197,8 @@ def run_four_axle_ros(scenario_path: Path, controller_path: Path, run_dir: Path,
             env=env, stdout=sim_log, stderr=subprocess.STDOUT)
         procs.insert(0, simulator)
         started = time.monotonic()
-        while monitor.demand_sub.get_publisher_count() < 1 or monitor.commands_sub.get_publisher_count() < len(procs) - 1:
+        while (monitor.demand_sub.get_publisher_count() < 1 or monitor.commands_sub.get_publisher_count() < len(procs) - 1
+               or not monitor.commands_delivered(readers=2)):
             monitor.spin_for(0.02)
             if simulator.poll() is not None or time.monotonic() - started > timeout_s:
                 raise RuntimeError(f"the simulator and controllers did not come up; see {run_dir}")

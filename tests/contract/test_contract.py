@@ -66,6 +66,26 @@ def test_contract_errors():
         C.torque_command_msg(0, math.nan)
 
 
+def test_output_readers_from_a_controllers_diagnostics():
+    """The per-joint reader counts of the controller's own writers; other nodes' statuses and a
+    status without the counts are left out."""
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+
+    def status(name, joint, **values):
+        return DiagnosticStatus(name=name, hardware_id=joint,
+                                values=[KeyValue(key=k, value=v) for k, v in values.items()])
+
+    msg = DiagnosticArray(status=[
+        status("railslip_controller: theorem3", "axle_1", lifecycle="active", torque_command_readers="2",
+               controller_state_readers="1"),
+        status("railslip_controller", "axle_2", lifecycle="unconfigured", torque_command_readers="0",
+               controller_state_readers="0"),
+        status("railslip_can_gateway", "axle_1", torque_command_readers="7"),
+        status("railslip_controller: pi", "axle_3", lifecycle="active")])
+    assert C.output_readers(msg) == {"axle_1": {C.TORQUE_COMMAND: 2, C.CONTROLLER_STATE: 1},
+                                     "axle_2": {C.TORQUE_COMMAND: 0, C.CONTROLLER_STATE: 0}}
+
+
 def test_qos():
     assert control_qos().reliability == ReliabilityPolicy.RELIABLE
     assert control_qos("best_effort").reliability == ReliabilityPolicy.BEST_EFFORT

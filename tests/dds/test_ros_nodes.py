@@ -174,6 +174,28 @@ def test_disabled_controller_publishes_zero_until_enabled(ros):
     assert any(c[2] != 0.0 for c in ros.commands[mark:])
 
 
+def test_diagnostics_count_the_readers_the_output_writers_have_matched(ros):
+    """/diagnostics ``torque_command_readers`` / ``controller_state_readers``: the readers the node's
+    own writers have matched (what a monitor or recorder must wait for before the first sample: a
+    reader can know a writer that does not yet deliver to it). A reader that comes and goes is
+    reported both ways (the matched event publishes at once; the 1 s timer otherwise)."""
+    from diagnostic_msgs.msg import DiagnosticArray
+
+    ros.start("railslip_control.ros.controller_node", CONFIG / "ep07_theorem3.yaml", *GATEWAY)
+    ros.wait_for_controller()
+
+    def readers():
+        seen = [C.output_readers(DiagnosticArray(status=[s])).get(C.DEFAULT_AXLE) for s in ros.diagnostics]
+        return [r for r in seen if r]
+
+    ros.spin_until(lambda: readers() and readers()[-1] == {C.TORQUE_COMMAND: 1, C.CONTROLLER_STATE: 1}, 20.0,
+                   "one reader of each output (this test's)")
+    extra = ros.node.create_subscription(JointState, C.TORQUE_COMMAND, lambda m: None, 10)
+    ros.spin_until(lambda: readers()[-1] == {C.TORQUE_COMMAND: 2, C.CONTROLLER_STATE: 1}, 20.0, "a second reader")
+    ros.node.destroy_subscription(extra)
+    ros.spin_until(lambda: readers()[-1] == {C.TORQUE_COMMAND: 1, C.CONTROLLER_STATE: 1}, 20.0, "the reader gone")
+
+
 def _transition(ros, transition_id: int) -> bool:
     request = ChangeState.Request(transition=Transition(id=transition_id))
     return ros._call(ChangeState, "/railslip_controller/change_state", request).success
