@@ -54,6 +54,7 @@ def simulator_main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
 
     import rclpy
+    from diagnostic_msgs.msg import DiagnosticArray
     from geometry_msgs.msg import TwistStamped
     from rosgraph_msgs.msg import Clock
     from sensor_msgs.msg import JointState
@@ -84,9 +85,12 @@ def simulator_main(argv: list[str] | None = None) -> int:
     demand_pub = node.create_publisher(JointState, "/traction_demand", control_qos())
     clock_pub = node.create_publisher(Clock, "/clock", 10)
     sub = node.create_subscription(JointState, "/torque_command", on_command, command_qos())
+    matched: dict[str, dict[str, int]] = {}  # every joint's command writer has matched this reader
+    node.create_subscription(DiagnosticArray, "/diagnostics", lambda m: matched.update(C.output_readers(m)), 50)
     deadline = time.monotonic() + args.timeout_s
     while (any(p.get_subscription_count() < readers for p in (wheel_pub, vel_pub, demand_pub, clock_pub))
-           or sub.get_publisher_count() < readers):
+           or sub.get_publisher_count() < readers
+           or any(matched.get(j, {}).get(C.TORQUE_COMMAND, 0) < 1 for j in JOINTS)):
         if time.monotonic() > deadline:
             print("four_axle_lockstep: the controllers did not appear", file=sys.stderr)
             return 2
