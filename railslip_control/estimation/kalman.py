@@ -112,6 +112,12 @@ class EstimatorSettings:
         reading's variance is then r_omega^2 + (this |omega|)^2 (a noise of 0.2 % of the reading).
     velocity_noise_relative : float
         "kalman_oscillator" only: the same for the velocity reading, r_v^2 + (this |v|)^2.
+    oscillation_boost_power : float
+        "kalman_oscillator" only: the innovation boost b = min(drift_boost_max, max(1, rho)) (see
+        ``innovation_window_s``) raises the oscillation's drift too, to ``oscillation_drift_n * b**p``
+        with p this power; 0 (default): off, the oscillation's drift is fixed (as before). Lets the
+        oscillation's drift be small (filters omega more at the loop's 17-60 Hz) while a bounce at
+        another frequency than ``oscillation_hz`` (innovations too large) is still followed.
     """
 
     type: str = PASS_THROUGH
@@ -131,6 +137,7 @@ class EstimatorSettings:
     start_boost_s: float = 0.3
     wheel_speed_noise_relative: float = 0.0
     velocity_noise_relative: float = 0.0
+    oscillation_boost_power: float = 0.0
 
     def __post_init__(self) -> None:
         if self.type not in ESTIMATOR_TYPES:
@@ -139,7 +146,8 @@ class EstimatorSettings:
                               "adhesion_force_drift_n", "velocity_drift_m_s", "oscillation_hz",
                               "oscillation_drift_n"))
         check_positive(self, ("accel_noise_m_s2", "velocity_delay_s", "gate_sigma", "innovation_window_s",
-                              "wheel_speed_noise_relative", "velocity_noise_relative"),
+                              "wheel_speed_noise_relative", "velocity_noise_relative",
+                              "oscillation_boost_power"),
                        allow_zero=True)
         for name in ("drift_boost_max", "start_boost"):
             if not getattr(self, name) >= 1.0:
@@ -406,6 +414,8 @@ class OscillatorAxleEstimator(AxleEstimator):
             boost = max(boost, st.start_boost * math.exp(-self.age_s / st.start_boost_s))
         drift = st.adhesion_force_drift_n * boost
         q_osc = st.oscillation_drift_n ** 2 * h
+        if st.oscillation_boost_power > 0.0 and self.drift_boost > 1.0:  # EstimatorSettings.oscillation_boost_power
+            q_osc *= self.drift_boost ** (2.0 * st.oscillation_boost_power)
         p00, p01, p02, p03, p04, p11, p12, p13, p14, p22, p23, p24, p33, p34, p44 = self._p
         # B = P Phi^T (the entries Phi B needs), then the upper triangle of Phi B + Q
         s0, s1, s2, s3 = p02 + p03, p12 + p13, p22 + p23, p23 + p33

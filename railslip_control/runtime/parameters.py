@@ -266,6 +266,9 @@ CONTROLLER_PARAMETERS: tuple[ParamSpec, ...] = (
        "(variances add)", lo=0.0, hi=1.0),
     _p("estimator.velocity_noise_relative", _E.velocity_noise_relative, "-",
        "kalman_oscillator: std of the velocity reading relative to its magnitude, added to the absolute one", lo=0.0, hi=1.0),
+    _p("estimator.oscillation_boost_power", _E.oscillation_boost_power, "-",
+       "kalman_oscillator: the innovation boost b raises the oscillation's drift too, to oscillation_drift_n "
+       "b^p with p this power (0: off, fixed)", lo=0.0, hi=10.0),
     _p("estimator.gate_sigma", _E.gate_sigma, "-",
        "reject readings whose innovation exceeds this many std (outliers; 0: no gate)", lo=0.0, hi=1e3),
     # -- baselines (law pi_slip, readhesion, sliding_mode)
@@ -468,7 +471,7 @@ def estimator_settings(values: dict[str, Any]) -> EstimatorSettings:
             "adhesion_force_drift_n", "velocity_drift_m_s", "velocity_delay_s", "gate_sigma", "oscillation_hz",
             "oscillation_drift_n", "innovation_window_s", "drift_boost_max", "start_boost", "start_boost_s",
             "wheel_speed_noise_relative",
-            "velocity_noise_relative")})
+            "velocity_noise_relative", "oscillation_boost_power")})
 
 
 def supervisor_settings(values: dict[str, Any]) -> SupervisorSettings:

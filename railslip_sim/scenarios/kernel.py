@@ -854,7 +854,8 @@ _KNOWN_FIELDS = {
                           "gate_sigma",
                           # read only by OscillatorAxleEstimator, which the kernel does not take
                           "oscillation_hz", "oscillation_drift_n", "innovation_window_s", "drift_boost_max",
-                          "start_boost", "start_boost_s", "wheel_speed_noise_relative", "velocity_noise_relative"),
+                          "start_boost", "start_boost_s", "wheel_speed_noise_relative", "velocity_noise_relative",
+                          "oscillation_boost_power"),
     "SensorModel": ("velocity_noise_m_s", "velocity_noise_relative", "wheel_speed_noise_rad_s",
                     "wheel_speed_quantum_rad_s", "accel_noise_m_s2", "wheel_speed_noise_relative",
                     "wheel_speed_noise_band_hz", "velocity_noise_band_hz", "encoder_pulses_per_rev", "velocity_delay_s",

@@ -148,3 +148,34 @@ def test_the_start_boost_raises_the_force_drift_by_its_decaying_factor():
             before = est.cov[2][2]
             est._predict(40_000.0, h)
             assert math.isclose(est.cov[2][2] - before, expected(k), rel_tol=1e-9)
+
+
+def test_the_innovation_boost_raises_the_oscillation_drift_with_its_power():
+    """estimator.oscillation_boost_power p: a bounce at 1.5 Hz against the filter's 2 Hz, small
+    oscillation drift (50 N/sqrt(s)), noise-free readings: with p = 2 the innovation boost also
+    raises the oscillation's drift and the filter's F error after 1.5 s is 0.68x that with p = 0
+    (525 against 776 N RMS measured; the closed loop, where this decides whether the slip is held:
+    tests/claims/test_noise.py). The covariance prediction adds
+    (drift b^p)^2 h to the two oscillation states, b the innovation boost of that step; p = 0 leaves
+    every number as the settings without the field."""
+    def force(t):
+        return 60_000.0 * (1.0 + 0.1 * math.sin(2 * math.pi * 1.5 * t))
+    kw = dict(oscillation_hz=2.0, adhesion_force_drift_n=100.0, oscillation_drift_n=50.0, wheel_speed_noise_rad_s=0.005,
+              innovation_window_s=0.05, drift_boost_max=30.0)
+    fixed, boosted = oscillator(**kw), oscillator(oscillation_boost_power=2.0, **kw)
+    e_fixed, e_boost = _axle_run(fixed, 3000, force), _axle_run(boosted, 3000, force)
+    rms = [math.sqrt(sum(e * e for e in errs[1500:]) / 1500) for errs in (e_fixed, e_boost)]
+    assert rms[1] < 0.8 * rms[0], rms
+    assert _axle_run(oscillator(**kw), 400, force) == e_fixed[:400]  # p = 0 is the filter as it was
+    # the prediction's oscillation variance grows by (drift b^p)^2 h
+    est = oscillator(oscillation_boost_power=1.5, **kw)
+    _axle_run(est, 10, force)
+    est.drift_boost = 4.0
+    before, h = est.cov, 1e-3
+    c, sn = math.cos(2 * math.pi * 2.0 * h), math.sin(2 * math.pi * 2.0 * h)
+    p33, p34, p44 = before[3][3], before[3][4], before[4][4]
+    est._predict(40_000.0, h)
+    expected = c * (c * p33 - sn * p34) - sn * (c * p34 - sn * p44) + (50.0 * 4.0 ** 1.5) ** 2 * h
+    assert math.isclose(est.cov[3][3], expected, rel_tol=1e-12)
+    with __import__("pytest").raises(ValueError):
+        EstimatorSettings(type="kalman_oscillator", oscillation_boost_power=-1.0)
