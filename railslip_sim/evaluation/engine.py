@@ -70,7 +70,8 @@ def dask_client(scheduler: str | None = None, workers: int | None = None) -> Ite
 
 def run_tasks(fn: Callable[[Any], Any], items: Sequence[Any], client,
               progress: Callable[[int, int, TaskOutcome], None] | None = None,
-              batch_size: int | None = 1) -> list[TaskOutcome]:
+              batch_size: int | None = 1, batch_fn: Callable[[Sequence[Any]], list] | None = None
+              ) -> list[TaskOutcome]:
     """``fn(item)`` for every item on ``client``; outcomes in the items' order.
 
     ``fn`` must be importable by the workers (a module-level function). ``progress(done, total,
@@ -79,7 +80,9 @@ def run_tasks(fn: Callable[[Any], Any], items: Sequence[Any], client,
     its task are not touched; a task lost with its worker fails each of its items with the reason);
     None: about eight tasks per worker (:func:`batch_size_for`). One item per task costs Dask's
     per-task work (scheduler, client, transfers: milliseconds on a loaded 2-core machine) per item,
-    which is more than a compiled sweep case takes."""
+    which is more than a compiled sweep case takes. ``batch_fn(items)``, if given, runs a task of more
+    than one item instead of calling ``fn`` on each (the sweep runs a task's cases in lock step); it
+    returns :func:`run_batch`'s (value, error) pairs and must not raise for one item."""
     from distributed import as_completed
 
     if not items:
@@ -91,7 +94,8 @@ def run_tasks(fn: Callable[[Any], Any], items: Sequence[Any], client,
         batches = [[i] for i in range(len(items))]
     else:
         batches = [list(range(k, min(k + size, len(items)))) for k in range(0, len(items), size)]
-        futures = [client.submit(run_batch, fn, [items[i] for i in b], pure=False) for b in batches]
+        futures = [client.submit(run_batch, fn, [items[i] for i in b], pure=False) if batch_fn is None else
+                   client.submit(batch_fn, [items[i] for i in b], pure=False) for b in batches]
     index = {future.key: j for j, future in enumerate(futures)}
     outcomes: list[TaskOutcome | None] = [None] * len(items)
     done = 0

@@ -113,6 +113,12 @@ def run_configured(law: str, values: dict, cfg, scenario_name: str, started: flo
     plant = cfg.make_plant()
     traces = run_closed_loop(plant, ctrl, cfg.scenario, estimator=make_estimator(values),
                              supervisor=make_supervisor(values))
+    return judge(law, traces, cfg, scenario_name, started)
+
+
+def judge(law: str, traces, cfg, scenario_name: str, started: float) -> CaseResult:
+    """The suite's judgement of one run's traces on the loaded scenario ``cfg`` (metrics, stopping
+    extension, verdict; wall time since ``started``)."""
     m = run_metrics(traces)
     extension = math.nan
     ideal = cfg.entry.ideal_stopping_distance  # the plant's (registry); None: no extension to report

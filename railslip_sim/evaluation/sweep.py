@@ -261,6 +261,43 @@ def run_sweep_case(case: SweepCase) -> dict[str, Any]:
     return asdict(result)
 
 
+def run_sweep_cases(cases) -> list[tuple[Any, str]]:
+    """On a worker: the cases of one task, each as :func:`run_sweep_case` gives it, as
+    (value, "") or (None, "ExceptionType: message") (engine.run_batch's form: a case that fails fails
+    alone). The cases that share a structure run in lock step in one compiled call
+    (runner.run_closed_loops: the same results as one by one; a case's ``wall_s`` is its setup, its
+    share of the batch and its judgement)."""
+    from railslip_control.runtime.parameters import make_estimator, make_law, make_supervisor
+    from railslip_sim.evaluation.suite import judge
+    from railslip_sim.scenarios.runner import run_closed_loops
+
+    def failure(exc):
+        return None, f"{type(exc).__name__}: {exc}"
+
+    out: list = [None] * len(cases)
+    ready = []
+    for i, case in enumerate(cases):
+        started = time.perf_counter()
+        try:
+            values, cfg = configure(case)
+            objs = (cfg.make_plant(), make_law(values), make_estimator(values), make_supervisor(values))
+        except Exception as exc:  # noqa: BLE001 - reported with its case
+            out[i] = failure(exc)
+            continue
+        ready.append((i, case, cfg, objs, time.perf_counter() - started))
+    shares: list = []
+    traces = run_closed_loops([r[3] for r in ready], [r[2].scenario for r in ready], shares)
+    for (i, case, cfg, _objs, setup_s), tr, share in zip(ready, traces, shares):
+        started = time.perf_counter() - setup_s - share
+        try:
+            if isinstance(tr, BaseException):
+                raise tr
+            out[i] = (asdict(judge(case.law, tr, cfg, Path(case.scenario_file).stem, started)), "")
+        except Exception as exc:  # noqa: BLE001 - reported with its case
+            out[i] = failure(exc)
+    return out
+
+
 # -- the table, the report, the plots ---------------------------------------------------------------
 def result_rows(sweep: Sweep, outcomes) -> list[dict[str, Any]]:
     """One row per case, in case order: case, law, its parameters, status, metrics, verdict, error."""
@@ -379,7 +416,8 @@ def run_sweep(sweep: Sweep, scheduler: str | None = None, workers: int | None = 
     from railslip_sim.evaluation.engine import dask_client, run_tasks
 
     with dask_client(scheduler, workers) as client:
-        return run_tasks(run_sweep_case, sweep.cases, client, progress, batch_size=batch_size)
+        return run_tasks(run_sweep_case, sweep.cases, client, progress, batch_size=batch_size,
+                         batch_fn=run_sweep_cases)
 
 
 def main(argv: list[str] | None = None) -> int:

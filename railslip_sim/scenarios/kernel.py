@@ -38,7 +38,7 @@ import numpy as np
 
 from railslip_sim.plants import compiled
 
-__all__ = ["coverage", "run_kernel"]
+__all__ = ["batch_key", "coverage", "run_kernel", "run_kernel_batch"]
 
 if compiled.AVAILABLE:
     import hashlib
@@ -63,7 +63,7 @@ else:  # pragma: no cover - without numba nothing here is called (coverage says 
     _njit_inline = _njit
 
 from railslip_sim.plants.compiled import (  # noqa: E402
-    E_CK, E_FN, E_GAIN, E_KAPPA, E_LAG, E_MU, E_N0, E_OSC, E_R, E_SMAX, E_SREG,
+    E_CK, E_FDX, E_FN, E_GAIN, E_J, E_KAPPA, E_LAG, E_M, E_MU, E_N0, E_OSC, E_R, E_RDX, E_SMAX, E_SREG,
     _CK_AT_REST, _ep07_rhs, _mu59, _rig_rhs, ep07_rk4_into, rig_rk4_into)
 from railslip_sim.plants.compiled import (  # noqa: E402
     P_FN as RP_FN, P_KAPPA as RP_KAPPA, P_LD as RP_LD, P_LQ as RP_LQ, P_MU as RP_MU, P_N as RP_N, P_OSC as RP_OSC,
@@ -86,7 +86,8 @@ _TRACK, _SAT, _BELOW, _ABOVE, _INVALID = 0.0, 1.0, 2.0, 3.0, 4.0
  X_P11, X_P12, X_P13, X_P22, X_P23, X_P33, X_RESETS, X_REJECTED, X_COUNT) = range(24)
 # sensor parameters (sp) and state (ss)
 (N_WABS, N_WREL, N_WBAND, N_PPR, N_QUANT, N_VABS, N_VREL, N_VBAND, N_DELAY, N_OUTP, N_OUTR, N_ACC, N_COUNT) = range(13)
-(C_LAST_T, C_WN, C_VN, C_ANGLE, C_LAST_W, C_LAST_COUNT, C_HEAD, C_TAIL, C_COUNT) = range(9)
+# C_NI, C_UI: the next index into a batch case's pre-drawn normal and uniform streams (closed_loop_batch)
+(C_LAST_T, C_WN, C_VN, C_ANGLE, C_LAST_W, C_LAST_COUNT, C_HEAD, C_TAIL, C_NI, C_UI, C_COUNT) = range(11)
 # plant state (ps): x[0..3], t, command, index of the curve in use (-1: the base curve)
 P_T, P_CMD, P_CURVE = 4, 5, 6
 
@@ -101,10 +102,57 @@ def _res0(c, a, b, v):
 
 
 # -- sensors --------------------------------------------------------------------------------------
+def _std_normal(src, ss):
+    """``src.standard_normal()`` from the plant's Generator (the one-case kernel), or the next number of a
+    pre-drawn stream of them, ``ss[C_NI]`` its index (closed_loop_batch: numpy draws the same numbers in
+    the same order either way)."""
+    if isinstance(src, np.random.Generator):
+        return src.standard_normal()
+    i = int(ss[C_NI])
+    ss[C_NI] = i + 1
+    return src[i]
+
+
+def _uniform(src, ss):
+    """``src.random()``, or the next number of a pre-drawn stream (``ss[C_UI]`` its index)."""
+    if isinstance(src, np.random.Generator):
+        return src.random()
+    i = int(ss[C_UI])
+    ss[C_UI] = i + 1
+    return src[i]
+
+
+if compiled.AVAILABLE:
+    from numba.core import types as _types
+    from numba.extending import overload as _overload
+
+    @_overload(_std_normal, inline="always")
+    def _std_normal_compiled(src, ss):
+        if isinstance(src, _types.NumPyRandomGeneratorType):
+            return lambda src, ss: src.standard_normal()
+
+        def stream(src, ss):
+            i = int(ss[C_NI])
+            ss[C_NI] = i + 1
+            return src[i]
+        return stream
+
+    @_overload(_uniform, inline="always")
+    def _uniform_compiled(src, ss):
+        if isinstance(src, _types.NumPyRandomGeneratorType):
+            return lambda src, ss: src.random()
+
+        def stream(src, ss):
+            i = int(ss[C_UI])
+            ss[C_UI] = i + 1
+            return src[i]
+        return stream
+
+
 @_njit
-def _coloured(rng, corner_hz, n, dt_s):
+def _coloured(rng, ss, corner_hz, n, dt_s):
     """_Coloured.draw: (draw, new state)."""
-    w = rng.standard_normal()
+    w = _std_normal(rng, ss)
     if corner_hz <= 0.0:
         return w, n
     if not math.isfinite(n) or dt_s <= 0.0:
@@ -116,9 +164,9 @@ def _coloured(rng, corner_hz, n, dt_s):
 
 
 @_njit
-def _outlier(rng2, p, rel, x):
-    if rng2.random() < p:
-        return x * (1.0 + (rel if rng2.random() < 0.5 else -rel))
+def _outlier(rng2, ss, p, rel, x):
+    if _uniform(rng2, ss) < p:
+        return x * (1.0 + (rel if _uniform(rng2, ss) < 0.5 else -rel))
     return x
 
 
@@ -145,7 +193,7 @@ def _measure(rng, rng2, sp, ss, dl_t, dl_v, t_s, omega, v, accel):
         omega_m = omega
     w_std = sp[N_WABS] + sp[N_WREL] * abs(omega)
     if w_std > 0.0:
-        d, ss[C_WN] = _coloured(rng, sp[N_WBAND], ss[C_WN], dt)
+        d, ss[C_WN] = _coloured(rng, ss, sp[N_WBAND], ss[C_WN], dt)
         omega_m += w_std * d
     if sp[N_QUANT] > 0.0:
         omega_m = sp[N_QUANT] * round(omega_m / sp[N_QUANT])
@@ -165,15 +213,15 @@ def _measure(rng, rng2, sp, ss, dl_t, dl_v, t_s, omega, v, accel):
         v_read = v
     v_std = sp[N_VABS] + sp[N_VREL] * abs(v_read)
     if v_std > 0.0:
-        d, ss[C_VN] = _coloured(rng, sp[N_VBAND], ss[C_VN], dt)
+        d, ss[C_VN] = _coloured(rng, ss, sp[N_VBAND], ss[C_VN], dt)
         v_out = v_read + v_std * d
     else:
         v_out = v_read
     if sp[N_ACC] > 0.0:
-        accel += sp[N_ACC] * rng.standard_normal()
+        accel += sp[N_ACC] * _std_normal(rng, ss)
     if sp[N_OUTP] > 0.0:
-        omega_m = _outlier(rng2, sp[N_OUTP], sp[N_OUTR], omega_m)
-        v_out = _outlier(rng2, sp[N_OUTP], sp[N_OUTR], v_out)
+        omega_m = _outlier(rng2, ss, sp[N_OUTP], sp[N_OUTR], omega_m)
+        v_out = _outlier(rng2, ss, sp[N_OUTP], sp[N_OUTR], v_out)
     return omega_m, v_out, accel
 
 
@@ -782,6 +830,218 @@ def rig_closed_loop(k0, k1, block, ps, pv, quantum, current_noise, n_sub, h, rng
     return k1, 0
 
 
+# -- a batch of EP07 cases in lock step (closed_loop_batch) --------------------------------------------
+# The plant's RK4 sub-steps of the whole batch run as loops over the cases that LLVM vectorises (state and
+# parameters as arrays over the cases, structure of arrays; numba's numpy error model, so no zero-division
+# branch stops the vectoriser: batch_key admits only parameters where no division by zero can happen);
+# the look-up tables in a loop of their own (no gather on this CPU). The arithmetic is ep07_rk4_into's,
+# operation for operation (eq. (59) with kappa = 2 written out as _mu59 does it), so a case's state is the
+# one-case kernel's bit for bit.
+if compiled.AVAILABLE:
+    from numba.extending import intrinsic as _intrinsic
+
+    _njit_vec = numba.njit(cache=True, nogil=True, error_model="numpy")
+    _njit_vec_inline = numba.njit(cache=True, nogil=True, error_model="numpy", inline="always")
+
+    @_intrinsic
+    def _data_pointer(typingctx, arr):
+        """The data pointer of a C-contiguous array (for numba.carray)."""
+        def codegen(context, builder, signature, args):
+            return context.make_array(signature.args[0])(context, builder, args[0]).data
+        return _types.CPointer(arr.dtype)(arr), codegen
+
+    @_njit_inline
+    def _untracked(a):
+        """``a`` (C-contiguous) as an array without a reference-counted owner, for the batch loop's row and
+        column views: a view of a tracked array costs two atomic reference-count operations, and the batch
+        made ~12 a case and period (measured: a third of the loop's time). The caller keeps ``a`` alive."""
+        return numba.carray(_data_pointer(a), a.shape)
+else:  # pragma: no cover
+    _njit_vec = _njit_vec_inline = _njit
+
+
+@_njit_vec_inline
+def _b_table(values, dx, x, last):
+    """_table (OddLookupTable.__call__) with the last index given."""
+    a = abs(x)
+    pos = a / dx
+    i = int(pos)
+    if i > last:
+        i = last
+    y0 = values[i]
+    y = y0 + (values[i + 1] - y0) * (pos - i)
+    return y if x >= 0.0 else -y
+
+
+@_njit_vec
+def _b_tables(W, V, fv, rv, fdx, rdx, TF, FF):
+    """The friction and resistance tables of every case."""
+    fl, rl = fv.shape[0] - 2, rv.shape[0] - 2
+    for c in range(W.shape[0]):
+        TF[c] = _b_table(fv, fdx, W[c], fl)
+        FF[c] = _b_table(rv, rdx, V[c], rl)
+
+
+@_njit_vec
+def _b_stage(W, V, TN, U, NRM, P, TF, FF, KW, KV, KT, KD):
+    """_ep07_rhs_s of every case (kappa = 2), the tables' values given."""
+    r_, j_, m_, lag_, gain_, mu_, smax_, ck_, sreg_ = P[E_R], P[E_J], P[E_M], P[E_LAG], P[E_GAIN], P[E_MU], \
+        P[E_SMAX], P[E_CK], P[E_SREG]
+    for c in range(W.shape[0]):
+        v = V[c]
+        r = r_[c]
+        smax = smax_[c]
+        sreg = sreg_[c]
+        lag = lag_[c]
+        den = v if abs(v) >= sreg else math.copysign(sreg, v)
+        s = (W[c] * r - v) / den
+        factor = (7.5 / (3.6 * abs(v) + 44.0) + 0.161) / _CK_AT_REST if ck_[c] != 0.0 else 1.0
+        a = abs(s)
+        mu = 2.0 * mu_[c] * smax * a / (smax * smax + a * a)
+        mu = mu if s >= 0.0 else -mu
+        f_a = mu * factor * NRM[c]
+        KW[c] = (TN[c] - r * f_a - TF[c]) / j_[c]
+        KV[c] = (f_a - FF[c]) / m_[c]
+        KT[c] = (gain_[c] * U[c] - TN[c]) / lag if lag > 0.0 else 0.0
+        KD[c] = v
+
+
+@_njit_vec
+def _b_rk4(X, U, t_s, h, n_sub, P, fv, rv, uniform, K, S, TF, FF, NT, NH, NE):
+    """ep07_rk4_into for every case (column c of X, command U[c]) from the shared time t_s."""
+    nc = X.shape[1]
+    fdx, rdx = P[E_FDX, 0], P[E_RDX, 0]
+    W, V, TN, D = X[0], X[1], X[2], X[3]
+    tt = t_s
+    for c in range(nc):
+        NT[c] = P[E_N0, c] * (1.0 + P[E_OSC, c] * math.sin(2.0 * math.pi * P[E_FN, c] * tt))
+    for _s in range(n_sub):
+        if uniform:  # one N(t) frequency in the batch: the sine once, the same expression
+            sh = math.sin(2.0 * math.pi * P[E_FN, 0] * (tt + 0.5 * h))
+            se = math.sin(2.0 * math.pi * P[E_FN, 0] * (tt + h))
+            for c in range(nc):
+                NH[c] = P[E_N0, c] * (1.0 + P[E_OSC, c] * sh)
+                NE[c] = P[E_N0, c] * (1.0 + P[E_OSC, c] * se)
+        else:
+            for c in range(nc):
+                NH[c] = P[E_N0, c] * (1.0 + P[E_OSC, c] * math.sin(2.0 * math.pi * P[E_FN, c] * (tt + 0.5 * h)))
+                NE[c] = P[E_N0, c] * (1.0 + P[E_OSC, c] * math.sin(2.0 * math.pi * P[E_FN, c] * (tt + h)))
+        _b_tables(W, V, fv, rv, fdx, rdx, TF, FF)
+        _b_stage(W, V, TN, U, NT, P, TF, FF, K[0], K[1], K[2], K[3])
+        for st in range(1, 4):  # k2, k3 at x + h/2 k(i-1) (N at t + h/2), k4 at x + h k3 (N at t + h)
+            f = 0.5 if st < 3 else 1.0  # 1.0 * h is h: the one-case code's x + h c exactly
+            prev = 4 * (st - 1)
+            for c in range(nc):
+                S[0, c] = W[c] + f * h * K[prev, c]
+                S[1, c] = V[c] + f * h * K[prev + 1, c]
+                S[2, c] = TN[c] + f * h * K[prev + 2, c]
+            _b_tables(S[0], S[1], fv, rv, fdx, rdx, TF, FF)
+            _b_stage(S[0], S[1], S[2], U, NH if st < 3 else NE, P, TF, FF, K[4 * st], K[4 * st + 1], K[4 * st + 2],
+                     K[4 * st + 3])
+        for c in range(nc):
+            W[c] = W[c] + h / 6.0 * (K[0, c] + 2.0 * K[4, c] + 2.0 * K[8, c] + K[12, c])
+            V[c] = V[c] + h / 6.0 * (K[1, c] + 2.0 * K[5, c] + 2.0 * K[9, c] + K[13, c])
+            TN[c] = TN[c] + h / 6.0 * (K[2, c] + 2.0 * K[6, c] + 2.0 * K[10, c] + K[14, c])
+            D[c] = D[c] + h / 6.0 * (K[3, c] + 2.0 * K[7, c] + 2.0 * K[11, c] + K[15, c])
+        tt += h
+        for c in range(nc):
+            NT[c] = NE[c]
+
+
+@_njit
+def closed_loop_batch(n, blocks, X, TS, CMD, CURVE, P, base, friction, resistance, rc_t, rc_mu, rc_smax, rc_kappa,
+                      n_sub, h, normals, uniforms, SP, SS, DLT, DLV, est_kind, EP, ES, law_kind, tracking, loop, LP,
+                      LS, uses_accel, sup_state, stop_below, prof_t, prof_s, dt, out_k, out_err):
+    """closed_loop for a batch of EP07 cases in lock step: case c's plant state is column c of X (its time
+    TS[c], all equal at the start; command CMD[c], curve index CURVE[c]), its parameters column c of P
+    (ep07_pack's order), its rail curves row c of base/rc_*, its sensors, estimator and law the rows c of
+    SP/SS/DLT/DLV, EP/ES, LP/LS, its noise the rows c of ``normals``/``uniforms`` (the numbers its
+    generators would give, in order), its traces blocks[c]. Per case, in out_k/out_err, what closed_loop
+    returns. The sensors, estimation stage, law and trace write run case by case in each period (the
+    one-case kernel's functions), the plant's sub-steps for the batch at once (_b_rk4)."""
+    nc = X.shape[1]
+    blocks, P, base, rc_mu, rc_smax, rc_kappa = _untracked(blocks), _untracked(P), _untracked(base), \
+        _untracked(rc_mu), _untracked(rc_smax), _untracked(rc_kappa)
+    normals, uniforms, SP, SS, DLT, DLV = _untracked(normals), _untracked(uniforms), _untracked(SP), \
+        _untracked(SS), _untracked(DLT), _untracked(DLV)
+    EP, ES, LP, LS = _untracked(EP), _untracked(ES), _untracked(LP), _untracked(LS)
+    sample = np.empty(6)
+    rhs_out = np.empty(4)
+    truth = np.empty(9)
+    xc = np.empty(4)
+    K = np.empty((16, nc))
+    S = np.empty((3, nc))
+    TF, FF, NT, NH, NE = np.empty(nc), np.empty(nc), np.empty(nc), np.empty(nc), np.empty(nc)
+    decay = np.empty(nc)
+    held = np.empty(nc, dtype=np.int64)  # the curve P[:, c] holds
+    active = np.ones(nc, dtype=np.bool_)
+    frozen = np.empty((4, nc))  # a stopped case's state (the batch integrates on)
+    uniform = True
+    for c in range(nc):
+        decay[c] = math.exp(-(LP[c, L_BETA] if loop == 3 else LP[c, L_BD]) * dt)
+        held[c] = int(CURVE[c])
+        _set_curve(P[:, c], base[c], rc_mu[c], rc_smax[c], rc_kappa[c], held[c])
+        out_k[c], out_err[c] = n, 0
+        if P[E_FN, c] != P[E_FN, 0]:
+            uniform = False
+    adaptive = law_kind == 1
+    left = nc
+    t = TS[0]
+    for k in range(n):
+        idx = _curve_index(rc_t, t) if rc_t.shape[0] > 0 else -1
+        s_d, s_d_rate = _profile(prof_t, prof_s, t)
+        for c in range(nc):
+            if not active[c]:
+                continue
+            pv = P[:, c]
+            xc[0], xc[1], xc[2], xc[3] = X[0, c], X[1, c], X[2, c], X[3, c]
+            _ep07_rhs(t, xc, CMD[c], pv, friction, resistance, rhs_out)
+            omega_m, v_m, accel_m = _measure(normals[c], uniforms[c], SP[c], SS[c], DLT[c], DLV[c], t, xc[0], xc[1],
+                                             rhs_out[1])
+            omega, v = xc[0], xc[1]
+            sreg = pv[E_SREG]
+            den = v if abs(v) >= sreg else math.copysign(sreg, v)
+            s_true = (omega * pv[E_R] - v) / den
+            if idx != held[c]:
+                _set_curve(pv, base[c], rc_mu[c], rc_smax[c], rc_kappa[c], idx)
+                held[c] = idx
+            factor = (7.5 / (3.6 * abs(v) + 44.0) + 0.161) / _CK_AT_REST if pv[E_CK] != 0.0 else 1.0
+            mu = _mu59(pv[E_MU], pv[E_SMAX], pv[E_KAPPA], s_true) * factor
+            normal = pv[E_N0] * (1.0 + pv[E_OSC] * math.sin(2.0 * math.pi * pv[E_FN] * t))
+            if stop_below == stop_below and abs(v) < stop_below:
+                out_k[c] = k
+                active[c] = False
+                left -= 1
+                frozen[0, c], frozen[1, c], frozen[2, c], frozen[3, c] = xc[0], xc[1], xc[2], xc[3]
+                TS[c] = t
+                continue
+            truth[0], truth[1], truth[2], truth[3], truth[4] = t, s_true, v, omega, xc[2]
+            truth[5], truth[6], truth[7], truth[8] = mu * normal, pv[E_MU] * factor * normal, normal, xc[3]
+            t_z = _control(blocks[c, k], truth, omega_m, v_m, accel_m, xc[2], s_d, s_d_rate, dt, est_kind, EP[c],
+                           ES[c], adaptive, tracking, loop, LP[c], LS[c], uses_accel, sup_state, LP[c, L_R], sample,
+                           decay[c])
+            if not math.isfinite(t_z):
+                out_k[c], out_err[c] = k, 1
+                active[c] = False
+                left -= 1
+                frozen[0, c], frozen[1, c], frozen[2, c], frozen[3, c] = xc[0], xc[1], xc[2], xc[3]
+                TS[c] = t
+                continue
+            CMD[c] = t_z
+            CURVE[c] = idx
+            if pv[E_LAG] == 0.0:
+                X[2, c] = pv[E_GAIN] * t_z
+        if left == 0:
+            break
+        _b_rk4(X, CMD, t, h, n_sub, P, friction, resistance, uniform, K, S, TF, FF, NT, NH, NE)
+        t = t + dt
+    for c in range(nc):
+        if active[c]:
+            TS[c] = t
+        else:
+            X[0, c], X[1, c], X[2, c], X[3, c] = frozen[0, c], frozen[1, c], frozen[2, c], frozen[3, c]
+
+
 if compiled.AVAILABLE:
     numba.config.CACHE_DIR = _CACHE_DIR  # every compiled function above has its cache locator now
 
@@ -1009,7 +1269,7 @@ def _sensor_arrays(chain, n: int):
     for i, (t, v) in enumerate(line):
         dl_t[i], dl_v[i] = t, v
     ss = np.array([chain.last_t_s, chain.omega_noise.n, chain.v_noise.n, chain.angle_rad, chain.last_omega,
-                   chain.last_count, 0.0, len(line)], dtype=np.float64)
+                   chain.last_count, 0.0, len(line), 0.0, 0.0], dtype=np.float64)
     return sp, ss, dl_t, dl_v
 
 
@@ -1066,6 +1326,131 @@ def run_kernel(plant, law, scenario, block, estimator=None, supervisor=None, pro
     plant._curve = p.adhesion if int(ps[P_CURVE]) < 0 else changes[int(ps[P_CURVE])].curve
     _sensor_back(chain, ss, dl_t, dl_v)
     return _finish(plant, law, estimator, ls, es, block, k, err)
+
+
+BATCH_MIN = 8  # fewer cases than this sharing a batch_key run one by one (the batch's loops cost more below)
+
+
+def batch_key(plant, law, scenario, estimator=None, supervisor=None):
+    """What runs must share to go through :func:`run_kernel_batch` together (a hashable tuple), or None
+    when this run cannot join a batch (then it runs alone: the one-case kernel or the readable loop).
+    Joining needs the kernel's coverage, the EP07 bogie with eq. (59) curves of kappa = 2 (the batched
+    sub-steps write that case out), no division by zero possible in the plant (slip regularisation,
+    s_max, inertia, mass and table steps > 0), and the same loop structure: estimation stage, law kind,
+    outer and torque loop, supervisor state, scenario timing, reference, stop, start time, tables and
+    rail-change times. Gains, limits, masses, curves, noise settings and seeds may differ per case."""
+    from railslip_sim.plants.ep07_bogie import EP07Bogie
+    from railslip_sim.plants.protocol import substeps
+
+    if type(plant) is not EP07Bogie or coverage(plant, law, estimator, supervisor) is not None:
+        return None
+    p = plant.params
+    pv, fv, rv = plant._pack()[:3]
+    curves = (p.adhesion, *(c.curve for c in p.rail_changes))
+    if any(c.kappa != 2.0 or not c.s_max > 0.0 for c in curves) or not (
+            pv[E_SREG] > 0.0 and pv[E_J] > 0.0 and pv[E_M] > 0.0 and pv[E_FDX] > 0.0 and pv[E_RDX] > 0.0):
+        return None
+    est_kind = _est_arrays(estimator)[0]
+    law_kind, tracking, loop = _law_arrays(law)[:3]
+    dt = scenario.control_period_s
+    sup = supervisor.state_code if supervisor is not None else math.nan
+    return (est_kind, law_kind, tracking, loop, bool(law.uses_acceleration), repr(sup), dt, scenario.duration_s,
+            substeps(dt, p.plant_step_s), scenario.slip_profile.points, scenario.stop_below_m_s, plant.t_s,
+            fv.tobytes(), rv.tobytes(), float(pv[E_FDX]), float(pv[E_RDX]), tuple(c.t_s for c in p.rail_changes))
+
+
+def run_kernel_batch(runs, scenario, blocks) -> list[tuple[int, str]]:
+    """closed_loop_batch over ``runs`` ((plant, law, estimator, supervisor), all of one :func:`batch_key`;
+    each plant reset), writing ``blocks[c]`` (TRACE_FIELDS x steps) as :func:`run_kernel` writes its block;
+    per run (steps run, "" or the error the one-case kernel would raise). The objects are left in the
+    state the one-case kernel leaves them in (plant, generators, sensors, estimator, law)."""
+    from railslip_sim.plants.protocol import substeps
+
+    nc = len(runs)
+    dt = scenario.control_period_s
+    n = blocks.shape[1]
+    p0 = runs[0][0].params
+    n_sub, h = substeps(dt, p0.plant_step_s)
+    pv0, fv, rv = runs[0][0]._pack()[:3]
+    n_rc = len(p0.rail_changes)
+    X, TS, CMD, CURVE = np.empty((4, nc)), np.empty(nc), np.empty(nc), np.empty(nc)
+    P = np.empty((pv0.shape[0], nc))
+    base, rc_mu, rc_smax, rc_kappa = np.empty((nc, 3)), np.empty((nc, n_rc)), np.empty((nc, n_rc)), np.empty((nc, n_rc))
+    SP, SS, EP, ES = np.empty((nc, N_COUNT)), np.zeros((nc, C_COUNT)), np.empty((nc, Q_COUNT)), np.empty((nc, X_COUNT))
+    LP, LS = np.empty((nc, L_COUNT)), np.empty((nc, S_COUNT))
+    lines = [len(plant.sensor_chain.delay_line) for plant, *_ in runs]
+    DLT, DLV = np.empty((nc, max(lines) + n + 1)), np.empty((nc, max(lines) + n + 1))
+    normals, uniforms, saved = [], [], []
+    kinds = None
+    for c, (plant, law, est, sup) in enumerate(runs):
+        p = plant.params
+        P[:, c] = plant._pack()[0]
+        base[c] = p.adhesion.mu_max, p.adhesion.s_max, p.adhesion.kappa
+        for i, change in enumerate(p.rail_changes):
+            rc_mu[c, i], rc_smax[c, i], rc_kappa[c, i] = change.curve.mu_max, change.curve.s_max, change.curve.kappa
+        curve = plant._curve
+        changes = p.rail_changes
+        CURVE[c] = -1 if curve is p.adhesion or not any(ch.curve is curve for ch in changes) else \
+            max(i for i, ch in enumerate(changes) if ch.curve is curve)
+        X[:, c] = plant.x
+        TS[c], CMD[c] = plant.t_s, plant.command_nm
+        chain = plant.sensor_chain
+        sp, ss, dl_t, dl_v = _sensor_arrays(chain, n)
+        SP[c], SS[c] = sp, ss
+        DLT[c, :dl_t.shape[0]], DLV[c, :dl_v.shape[0]] = dl_t, dl_v
+        est_kind, EP[c], ES[c] = _est_arrays(est)
+        law_kind, tracking, loop, LP[c], LS[c] = _law_arrays(law)
+        kinds = (est_kind, law_kind, tracking, loop, bool(law.uses_acceleration),
+                 sup.state_code if sup is not None else math.nan)
+        # the noise: at most one normal per channel and step (omega, v, dv/dt) and two uniforms per outlier
+        # draw (omega, v); drawn here in the order the kernel takes them, the generators set back after
+        m = chain.model
+        n_norm = n * sum(1 for on in (m.wheel_speed_noise_rad_s > 0.0 or m.wheel_speed_noise_relative > 0.0,
+                                      m.velocity_noise_m_s > 0.0 or m.velocity_noise_relative > 0.0,
+                                      m.accel_noise_m_s2 > 0.0) if on)
+        n_unif = 4 * n if m.outlier_probability > 0.0 else 0
+        saved.append((plant.rng.bit_generator.state, chain.outlier_rng.bit_generator.state))
+        normals.append(plant.rng.standard_normal(n_norm))
+        uniforms.append(chain.outlier_rng.random(n_unif))
+    width = max(1, max(a.shape[0] for a in normals))
+    NORM = np.zeros((nc, width))
+    for c, a in enumerate(normals):
+        NORM[c, :a.shape[0]] = a
+    width = max(1, max(a.shape[0] for a in uniforms))
+    UNIF = np.zeros((nc, width))
+    for c, a in enumerate(uniforms):
+        UNIF[c, :a.shape[0]] = a
+    est_kind, law_kind, tracking, loop, uses_accel, sup_state = kinds
+    stop = math.nan if scenario.stop_below_m_s is None else float(scenario.stop_below_m_s)
+    prof = scenario.slip_profile.points
+    prof_t = np.array([t for t, _ in prof], dtype=np.float64)
+    prof_s = np.array([s for _, s in prof], dtype=np.float64)
+    rc_t = np.array([ch.t_s for ch in p0.rail_changes], dtype=np.float64)
+    out_k, out_err = np.zeros(nc, dtype=np.int64), np.zeros(nc, dtype=np.int64)
+    closed_loop_batch(n, blocks, X, TS, CMD, CURVE, P, base, fv, rv, rc_t, rc_mu, rc_smax, rc_kappa, n_sub, h,
+                      NORM, UNIF, SP, SS, DLT, DLV, est_kind, EP, ES, law_kind, tracking, loop, LP, LS, uses_accel,
+                      sup_state, stop, prof_t, prof_s, dt, out_k, out_err)
+    out = []
+    for c, (plant, law, est, _sup) in enumerate(runs):
+        p = plant.params
+        plant.x = [float(x) for x in X[:, c]]
+        plant.t_s, plant.command_nm = float(TS[c]), float(CMD[c])
+        plant._curve = p.adhesion if int(CURVE[c]) < 0 else p.rail_changes[int(CURVE[c])].curve
+        chain = plant.sensor_chain
+        ss = SS[c]
+        for rng, state, used in ((plant.rng, saved[c][0], int(ss[C_NI])), (chain.outlier_rng, saved[c][1], int(ss[C_UI]))):
+            rng.bit_generator.state = state  # advanced by what the run took, as the one-case kernel leaves it
+            if rng is plant.rng:
+                rng.standard_normal(used)
+            else:
+                rng.random(used)
+        _sensor_back(chain, ss, DLT[c], DLV[c])
+        _est_back(est, ES[c])
+        _law_back(law, LS[c])
+        k = int(out_k[c])
+        err = f"{type(plant).__name__}.step: non-finite torque command {float(blocks[c, k, 5])!r}" if out_err[c] else ""
+        out.append((k, err))
+    return out
 
 
 def _chunks(loop_fn, block, args, common, progress):

@@ -169,3 +169,57 @@ def run_closed_loop(plant, law: SlipLaw, scenario: Scenario,
     if progress is not None:
         progress(1.0)
     return {name: block[i, :k] for i, name in enumerate(TRACE_FIELDS)}
+
+
+def run_closed_loops(runs, scenarios, wall_s: list | None = None) -> list:
+    """:func:`run_closed_loop` for each ``(plant, law, estimator, supervisor)`` of ``runs`` (plants
+    reset) with its scenario (``scenarios[i]``). Runs that share a structure
+    (:func:`railslip_sim.scenarios.kernel.batch_key`: one law and plant family, same timing and
+    reference; parameters, gains and seeds may differ), at least ``kernel.BATCH_MIN`` of them, run in
+    lock step in one compiled call (:func:`~railslip_sim.scenarios.kernel.run_kernel_batch`); the
+    others one by one as ``run_closed_loop`` runs them (the one-case kernel or the readable loop).
+    Beyond the paper: speed only. Per run, in order: its traces (the same values and final object
+    state as ``run_closed_loop`` gives it alone, whatever else is in the batch:
+    tests/unit/test_kernel_batch.py; a batch's traces are views into one block per batch) or the
+    exception it raised. ``wall_s``, if given, is filled with each run's share of the wall time."""
+    import time
+
+    from railslip_sim.scenarios import kernel as K
+
+    runs = list(runs)
+    out: list = [None] * len(runs)
+    shares = [0.0] * len(runs)
+    groups: dict = {}
+    for i, ((plant, law, est, sup), scenario) in enumerate(zip(runs, scenarios)):
+        key = K.batch_key(plant, law, scenario, est, sup) if K.compiled.enabled() else None
+        groups.setdefault(("one", i) if key is None else key, []).append(i)
+    for key, members in groups.items():
+        started = time.perf_counter()
+        if key[0] != "one" and len(members) >= K.BATCH_MIN:
+            scenario = scenarios[members[0]]
+            n = int(round(scenario.duration_s / scenario.control_period_s))
+            blocks = np.empty((len(members), n, len(TRACE_FIELDS)))
+            try:
+                done = K.run_kernel_batch([runs[i] for i in members], scenario, blocks)
+            except Exception as exc:  # noqa: BLE001 - every run of the batch reports it, none is dropped
+                done = [(0, exc)] * len(members)
+            for c, (i, (k, err)) in enumerate(zip(members, done)):
+                if isinstance(err, BaseException):
+                    out[i] = err
+                elif err:
+                    out[i] = ValueError(err)
+                else:
+                    out[i] = {name: blocks[c, :k, j] for j, name in enumerate(TRACE_FIELDS)}
+        else:
+            for i in members:
+                plant, law, est, sup = runs[i]
+                try:
+                    out[i] = run_closed_loop(plant, law, scenarios[i], estimator=est, supervisor=sup)
+                except Exception as exc:  # noqa: BLE001 - returned with its run
+                    out[i] = exc
+        share = (time.perf_counter() - started) / len(members)
+        for i in members:
+            shares[i] = share
+    if wall_s is not None:
+        wall_s[:] = shares
+    return out

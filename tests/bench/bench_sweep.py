@@ -2,7 +2,7 @@
 """Sweep throughput: simulated seconds per wall second, aggregate, on the local Dask cluster, against
 the same cases run one after another in this process (the baseline, measured in the same run).
 
-    .venv/bin/python tests/bench/bench_sweep.py [--cases 1000] [--serial 10] [--workers N] [--batch N] [--unbatched]
+    .venv/bin/python tests/bench/bench_sweep.py [--cases 1000] [--serial 10] [--workers N] [--batch N] [--rounds N] [--unbatched]
 
 Cases: the Sec. 3 run (5 s, Theorem 3) with K on a grid and the torque lag, mass and noise seed
 drawn (Monte-Carlo), as ``config/sweeps/ep07_gain_and_adhesion.yaml`` does, with the shipped
@@ -49,49 +49,75 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--cases", type=int, default=1000)
     parser.add_argument("--serial", type=int, default=10, help="cases run one by one for the baseline")
+    parser.add_argument("--serial-batch", type=int, default=62, help="cases run as one batched task in this process")
     parser.add_argument("--workers", type=int, default=None)
     parser.add_argument("--batch", type=int, default=None, help="cases per task (default: about 8 tasks per worker)")
+    parser.add_argument("--rounds", type=int, default=1, help="cluster runs of each path, alternating")
     parser.add_argument("--unbatched", action="store_true", help="also one case per task, on the same cluster")
     args = parser.parse_args()
+
+    def same(a, b):
+        return [o.value["rms_slip_error"] if o.ok else o.error for o in a] == \
+            [o.value["rms_slip_error"] if o.ok else o.error for o in b]
+
     with tempfile.TemporaryDirectory() as tmp:
         loaded = S.load_sweep(sweep_file(args.cases, Path(tmp)))
         cases = loaded.cases[:args.cases]
         sweep = S.Sweep(loaded.name, loaded.source, cases, loaded.swept, loaded.plot_metrics)
-        S.run_sweep_case(cases[0])  # imports and the compiled kernel loaded (or compiled) here first
+        S.run_sweep_case(cases[0])  # imports and the compiled kernels loaded (or compiled) here first
+        S.run_sweep_cases(cases[:16])
         started, cpu = time.perf_counter(), time.process_time()
         serial = [S.run_sweep_case(case) for case in cases[:args.serial]]
         t_serial, cpu_serial = time.perf_counter() - started, time.process_time() - cpu
         rate_serial = sum(r["simulated_s"] for r in serial) / t_serial
         rate_cpu = sum(r["simulated_s"] for r in serial) / cpu_serial
+        started, cpu = time.perf_counter(), time.process_time()
+        lock = S.run_sweep_cases(cases[:args.serial_batch])
+        t_lock, cpu_lock = time.perf_counter() - started, time.process_time() - cpu
+        sim_lock = sum(v["simulated_s"] for v, _ in lock if v is not None)
         started = time.perf_counter()
+        rows = []
         with dask_client(workers=args.workers) as client:
             t_start = time.perf_counter() - started
-            client.run(S.run_sweep_case, cases[0])  # every worker imports and loads the compiled kernel first
+            client.run(S.run_sweep_case, cases[0])  # every worker imports and loads the compiled kernels first
+            client.run(S.run_sweep_cases, cases[:16])
             t_warm = time.perf_counter() - started
-            outcomes = run_tasks(S.run_sweep_case, sweep.cases, client, batch_size=args.batch)
-            t_dask = time.perf_counter() - started
+            first = None
+            for r in range(args.rounds):
+                for path in (("per case", "lock step") if r % 2 == 0 else ("lock step", "per case")):
+                    t0 = time.perf_counter()
+                    outcomes = run_tasks(S.run_sweep_case, sweep.cases, client, batch_size=args.batch,
+                                         batch_fn=S.run_sweep_cases if path == "lock step" else None)
+                    rows.append((path, time.perf_counter() - t0, outcomes))
+                    first = first or outcomes
+                    assert same(outcomes, first), "the two paths gave different results"
             if args.unbatched:
                 t0 = time.perf_counter()
                 single = run_tasks(S.run_sweep_case, sweep.cases, client, batch_size=1)
                 t_single = time.perf_counter() - t0
-                assert [o.value["rms_slip_error"] if o.ok else o.error for o in single] == \
-                    [o.value["rms_slip_error"] if o.ok else o.error for o in outcomes]
+                assert same(single, first)
         batch = args.batch or max(1, len(sweep.cases) // (8 * (args.workers or os.cpu_count())))
-    ok = [o.value for o in outcomes if o.ok]
+    ok = [o.value for o in first if o.ok]
     simulated = sum(r["simulated_s"] for r in ok)
-    rate, rate_run = simulated / t_dask, simulated / (t_dask - t_start)
     workers = args.workers or os.cpu_count()
     print(f"load average {' '.join(f'{x:.1f}' for x in os.getloadavg())} ({os.cpu_count()} cores)")
-    print(f"serial, in this process : {len(serial)} cases, {rate_serial:8.1f} x real time "
-          f"({rate_cpu:.1f} x per CPU second)")
-    print(f"local Dask cluster ({workers}), {batch} cases per task : {len(cases)} cases ({len(cases) - len(ok)} failed) "
-          f"of 5 s in {t_dask:.1f} s, {t_start:.1f} s of it the cluster's start and {t_warm - t_start:.1f} s the "
-          f"workers' first case: {rate:8.1f} x real time aggregate = {rate / rate_serial:.2f} x the serial baseline; "
-          f"without the start {rate_run:.1f} x = {rate_run / rate_serial:.2f} x; without start and first case "
-          f"{simulated / (t_dask - t_warm):.1f} x (target: >= 5000 x real time)")
+    print(f"serial, in this process : {len(serial)} cases one by one, {rate_serial:8.1f} x real time "
+          f"({rate_cpu:.1f} x per CPU second, {cpu_serial / len(serial) * 1e3:.2f} ms CPU a case); "
+          f"{len(lock)} cases as one lock-step task {sim_lock / t_lock:.1f} x ({sim_lock / cpu_lock:.1f} x per CPU "
+          f"second, {cpu_lock / len(lock) * 1e3:.2f} ms CPU a case): {cpu_serial / len(serial) / (cpu_lock / len(lock)):.2f} x")
+    print(f"local Dask cluster ({workers}), {batch} cases per task, {len(cases)} cases ({len(cases) - len(ok)} failed) "
+          f"of 5 s; cluster start {t_start:.1f} s, workers' first cases {t_warm - t_start:.1f} s (not counted below):")
+    for path, wall, _ in rows:
+        print(f"  {path:9s}: {wall:6.2f} s, {simulated / wall:8.1f} x real time aggregate")
+    for path in ("per case", "lock step"):
+        walls = [w for p, w, _ in rows if p == path]
+        print(f"  {path:9s}: best {min(walls):.2f} s = {simulated / min(walls):.1f} x")
+    best = {path: min(w for p, w, _ in rows if p == path) for path in ("per case", "lock step")}
+    print(f"  lock step / per case (best of each): {best['per case'] / best['lock step']:.2f} x faster "
+          f"(target: >= 5000 x real time aggregate)")
     if args.unbatched:
         print(f"  the same cases one per task on the same cluster: {t_single:.1f} s, {simulated / t_single:.1f} x "
-              f"real time aggregate; batched / one per task: {t_single / (t_dask - t_warm):.2f} x faster")
+              f"real time aggregate")
     return 0
 
 
