@@ -46,6 +46,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import gc
 import itertools
 import math
 import os
@@ -266,13 +267,25 @@ def run_sweep_cases(cases) -> list[tuple[Any, str]]:
     (value, "") or (None, "ExceptionType: message") (engine.run_batch's form: a case that fails fails
     alone). The cases that share a structure run in lock step in one compiled call
     (runner.run_closed_loops: the same results as one by one; a case's ``wall_s`` is its setup, its
-    share of the batch and its judgement)."""
+    share of the batch and its judgement). Python's cyclic garbage collector is paused for the task
+    (its objects are freed by their reference counts; the worker's collections cost ~5 % of a task)."""
+    paused = gc.isenabled()
+    gc.disable()
+    try:
+        return _run_cases(cases)
+    finally:
+        if paused:
+            gc.enable()
+
+
+def _failure(exc: BaseException) -> tuple[None, str]:
+    return None, f"{type(exc).__name__}: {exc}"
+
+
+def _run_cases(cases) -> list[tuple[Any, str]]:
     from railslip_control.runtime.parameters import make_estimator, make_law, make_supervisor
     from railslip_sim.evaluation.suite import judge
     from railslip_sim.scenarios.runner import run_closed_loops
-
-    def failure(exc):
-        return None, f"{type(exc).__name__}: {exc}"
 
     out: list = [None] * len(cases)
     ready = []
@@ -282,11 +295,11 @@ def run_sweep_cases(cases) -> list[tuple[Any, str]]:
             values, cfg = configure(case)
             objs = (cfg.make_plant(), make_law(values), make_estimator(values), make_supervisor(values))
         except Exception as exc:  # noqa: BLE001 - reported with its case
-            out[i] = failure(exc)
+            out[i] = _failure(exc)
             continue
         ready.append((i, case, cfg, objs, time.perf_counter() - started))
     shares: list = []
-    traces = run_closed_loops([r[3] for r in ready], [r[2].scenario for r in ready], shares)
+    traces = run_closed_loops([r[3] for r in ready], [r[2].scenario for r in ready], shares, reuse=True)
     for (i, case, cfg, _objs, setup_s), tr, share in zip(ready, traces, shares):
         started = time.perf_counter() - setup_s - share
         try:
@@ -294,7 +307,7 @@ def run_sweep_cases(cases) -> list[tuple[Any, str]]:
                 raise tr
             out[i] = (asdict(judge(case.law, tr, cfg, Path(case.scenario_file).stem, started)), "")
         except Exception as exc:  # noqa: BLE001 - reported with its case
-            out[i] = failure(exc)
+            out[i] = _failure(exc)
     return out
 
 

@@ -64,7 +64,7 @@ else:  # pragma: no cover - without numba nothing here is called (coverage says 
 
 from railslip_sim.plants.compiled import (  # noqa: E402
     E_CK, E_FDX, E_FN, E_GAIN, E_J, E_KAPPA, E_LAG, E_M, E_MU, E_N0, E_OSC, E_R, E_RDX, E_SMAX, E_SREG,
-    _CK_AT_REST, _ep07_rhs, _mu59, _rig_rhs, ep07_rk4_into, rig_rk4_into)
+    _CK_AT_REST, _ep07_rhs, _ep07_rhs_s, _mu59, _rig_rhs, ep07_params, ep07_rk4_into, rig_rk4_into)
 from railslip_sim.plants.compiled import (  # noqa: E402
     P_FN as RP_FN, P_KAPPA as RP_KAPPA, P_LD as RP_LD, P_LQ as RP_LQ, P_MU as RP_MU, P_N as RP_N, P_OSC as RP_OSC,
     P_PP as RP_PP, P_PSI as RP_PSI, P_R1 as RP_R1, P_R2 as RP_R2, P_SMAX as RP_SMAX, P_SREG as RP_SREG)
@@ -908,13 +908,11 @@ def _b_stage(W, V, TN, U, NRM, P, TF, FF, KW, KV, KT, KD):
 
 @_njit_vec
 def _b_rk4(X, U, t_s, h, n_sub, P, fv, rv, uniform, K, S, TF, FF, NT, NH, NE):
-    """ep07_rk4_into for every case (column c of X, command U[c]) from the shared time t_s."""
+    """ep07_rk4_into for every case (column c of X, command U[c], N(t_s) in NT[c]) from the shared time t_s."""
     nc = X.shape[1]
     fdx, rdx = P[E_FDX, 0], P[E_RDX, 0]
     W, V, TN, D = X[0], X[1], X[2], X[3]
-    tt = t_s
-    for c in range(nc):
-        NT[c] = P[E_N0, c] * (1.0 + P[E_OSC, c] * math.sin(2.0 * math.pi * P[E_FN, c] * tt))
+    tt = t_s  # NT holds N(t_s) of every case
     for _s in range(n_sub):
         if uniform:  # one N(t) frequency in the batch: the sine once, the same expression
             sh = math.sin(2.0 * math.pi * P[E_FN, 0] * (tt + 0.5 * h))
@@ -965,10 +963,9 @@ def closed_loop_batch(n, blocks, X, TS, CMD, CURVE, P, base, friction, resistanc
     normals, uniforms, SP, SS, DLT, DLV = _untracked(normals), _untracked(uniforms), _untracked(SP), \
         _untracked(SS), _untracked(DLT), _untracked(DLV)
     EP, ES, LP, LS = _untracked(EP), _untracked(ES), _untracked(LP), _untracked(LS)
-    sample = np.empty(6)
-    rhs_out = np.empty(4)
-    truth = np.empty(9)
-    xc = np.empty(4)
+    friction, resistance = _untracked(friction), _untracked(resistance)
+    work = np.empty(19)
+    sample, truth, xc = _untracked(work[:6]), _untracked(work[6:15]), _untracked(work[15:])
     K = np.empty((16, nc))
     S = np.empty((3, nc))
     TF, FF, NT, NH, NE = np.empty(nc), np.empty(nc), np.empty(nc), np.empty(nc), np.empty(nc)
@@ -990,14 +987,22 @@ def closed_loop_batch(n, blocks, X, TS, CMD, CURVE, P, base, friction, resistanc
     for k in range(n):
         idx = _curve_index(rc_t, t) if rc_t.shape[0] > 0 else -1
         s_d, s_d_rate = _profile(prof_t, prof_s, t)
+        shared_sine = math.sin(2.0 * math.pi * P[E_FN, 0] * t) if uniform else 0.0
         for c in range(nc):
             if not active[c]:
                 continue
             pv = P[:, c]
+            # N(t) (_normal's expression; the sine once for the batch when it shares N's frequency): the
+            # measured acceleration's, the truth's and the sub-steps' first
+            sine = shared_sine if uniform else math.sin(2.0 * math.pi * pv[E_FN] * t)
+            normal = pv[E_N0] * (1.0 + pv[E_OSC] * sine)
+            NT[c] = normal
             xc[0], xc[1], xc[2], xc[3] = X[0, c], X[1, c], X[2, c], X[3, c]
-            _ep07_rhs(t, xc, CMD[c], pv, friction, resistance, rhs_out)
+            # plant.measure(): _ep07_rhs with N given
+            _a0, accel, _a2, _a3 = _ep07_rhs_s(xc[0], xc[1], xc[2], CMD[c], normal, ep07_params(pv), friction,
+                                               resistance)
             omega_m, v_m, accel_m = _measure(normals[c], uniforms[c], SP[c], SS[c], DLT[c], DLV[c], t, xc[0], xc[1],
-                                             rhs_out[1])
+                                             accel)
             omega, v = xc[0], xc[1]
             sreg = pv[E_SREG]
             den = v if abs(v) >= sreg else math.copysign(sreg, v)
@@ -1007,7 +1012,6 @@ def closed_loop_batch(n, blocks, X, TS, CMD, CURVE, P, base, friction, resistanc
                 held[c] = idx
             factor = (7.5 / (3.6 * abs(v) + 44.0) + 0.161) / _CK_AT_REST if pv[E_CK] != 0.0 else 1.0
             mu = _mu59(pv[E_MU], pv[E_SMAX], pv[E_KAPPA], s_true) * factor
-            normal = pv[E_N0] * (1.0 + pv[E_OSC] * math.sin(2.0 * math.pi * pv[E_FN] * t))
             if stop_below == stop_below and abs(v) < stop_below:
                 out_k[c] = k
                 active[c] = False

@@ -171,7 +171,10 @@ def run_closed_loop(plant, law: SlipLaw, scenario: Scenario,
     return {name: block[i, :k] for i, name in enumerate(TRACE_FIELDS)}
 
 
-def run_closed_loops(runs, scenarios, wall_s: list | None = None) -> list:
+_REUSED: list = [np.empty((0, 0, len(TRACE_FIELDS)))]  # run_closed_loops(reuse=True)'s block
+
+
+def run_closed_loops(runs, scenarios, wall_s: list | None = None, reuse: bool = False) -> list:
     """:func:`run_closed_loop` for each ``(plant, law, estimator, supervisor)`` of ``runs`` (plants
     reset) with its scenario (``scenarios[i]``). Runs that share a structure
     (:func:`railslip_sim.scenarios.kernel.batch_key`: one law and plant family, same timing and
@@ -181,7 +184,9 @@ def run_closed_loops(runs, scenarios, wall_s: list | None = None) -> list:
     Beyond the paper: speed only. Per run, in order: its traces (the same values and final object
     state as ``run_closed_loop`` gives it alone, whatever else is in the batch:
     tests/unit/test_kernel_batch.py; a batch's traces are views into one block per batch) or the
-    exception it raised. ``wall_s``, if given, is filled with each run's share of the wall time."""
+    exception it raised. ``wall_s``, if given, is filled with each run's share of the wall time.
+    ``reuse``: the batch's block is the one of the last such call when it is large enough (a new one
+    costs ~0.4 ms of page faults a 5 s case): the traces are then valid only until the next call."""
     import time
 
     from railslip_sim.scenarios import kernel as K
@@ -198,7 +203,13 @@ def run_closed_loops(runs, scenarios, wall_s: list | None = None) -> list:
         if key[0] != "one" and len(members) >= K.BATCH_MIN:
             scenario = scenarios[members[0]]
             n = int(round(scenario.duration_s / scenario.control_period_s))
-            blocks = np.empty((len(members), n, len(TRACE_FIELDS)))
+            shape = (len(members), n, len(TRACE_FIELDS))
+            if not reuse:
+                blocks = np.empty(shape)
+            else:
+                if _REUSED[0].size < shape[0] * n * shape[2]:
+                    _REUSED[0] = np.empty(shape)
+                blocks = _REUSED[0].reshape(-1)[:shape[0] * n * shape[2]].reshape(shape)
             try:
                 done = K.run_kernel_batch([runs[i] for i in members], scenario, blocks)
             except Exception as exc:  # noqa: BLE001 - every run of the batch reports it, none is dropped
