@@ -4,3 +4,4 @@
   ros__parameters:
     base_params_file: four_axle/controller.yaml
     gains: {tau0_s: 0.033}
+    limits: {drive_lag_s: 0.05}  # the braking safety plans with this drive's lag

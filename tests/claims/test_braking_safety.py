@@ -10,6 +10,7 @@ readable one: the sub-step watch wraps the plant, so the compiled kernel does no
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -18,11 +19,17 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from railslip_control.laws.demand import demand_window
+from railslip_control.models.adhesion import AdhesionCurve59
 from railslip_control.laws.registry import LAWS
 from railslip_control.runtime.parameters import load_params_file, make_estimator, make_law, make_supervisor
 from railslip_sim.evaluation.suite import scenarios
-from railslip_sim.plants.protocol import substeps
+from railslip_control.supervision.vehicle import VEHICLE_CONTROLS
+from railslip_sim.plants.four_axle import AXLES, FourAxleLocomotive
+from railslip_sim.plants.protocol import INTEGRATORS, rk4, substeps
 from railslip_sim.scenarios.loader import build_scenario, load_scenario
+from railslip_sim.scenarios.four_axle import SCENARIOS as FOUR_AXLE_SCENARIOS
+from railslip_sim.scenarios.four_axle import TRAIN as FOUR_AXLE_TRAIN
+from railslip_sim.scenarios.four_axle import FourAxleScenario, controller_values, run_four_axle
 from railslip_sim.scenarios.runner import run_closed_loop
 
 
@@ -138,3 +145,96 @@ def test_a_drawn_braking_case_never_turns_the_wheel_backwards(law, v0, mu_max, s
                    "plant.adhesion.s_max": s_max, "plant.torque_lag_s": lag})
     traces, lowest, ctrl = run_braking(law, values, {**ENVELOPE, "limits.drive_lag_s": lag}, demand_nm=-demand * 80_000.0)
     assert_safe(traces, lowest, ctrl, f"{law} from {v0:.2f} m/s, mu_max {mu_max:.3f}, tau {lag:.3f} s")
+
+
+# -- the four-axle vehicle (docs/four_axle.md "Braking into the wet patch") -------------------------
+
+class AxleSubstepWatch:
+    """While entered, every FourAxleLocomotive integrates through this RK4: the same sub-steps,
+    clock and arithmetic as ``protocol.rk4`` (one sub-step at a time), keeping the lowest
+    omega_i sign(v) of each axle over every sub-step's state."""
+
+    NAME = "rk4_substep_watch"
+
+    def __init__(self) -> None:
+        self.lowest_rad_s = [math.inf] * AXLES
+
+    def _integrate(self, rhs, t_s, x, u, p, h, n):
+        t, lowest = t_s, self.lowest_rad_s
+        for _ in range(n):
+            x = rk4(rhs, t, x, u, p, h, 1)
+            t += h
+            sign = math.copysign(1.0, x[8])
+            for i in range(AXLES):
+                lowest[i] = min(lowest[i], x[i] * sign)
+        return x
+
+    def __enter__(self):
+        INTEGRATORS[self.NAME] = self._integrate
+        FourAxleLocomotive.integrator = self.NAME
+        return self
+
+    def __exit__(self, *exc) -> None:
+        FourAxleLocomotive.integrator = "rk4"
+        del INTEGRATORS[self.NAME]
+
+
+def assert_four_axle_safe(traces, lowest_rad_s, what: str, handover_m_s: float) -> None:
+    assert min(lowest_rad_s) >= 0.0, (f"{what}: a wheel turned backwards (lowest omega sign(v) per axle over the "
+                                      f"sub-steps: {', '.join(f'{w:.2f}' for w in lowest_rad_s)} rad/s)")
+    above = np.abs(traces["velocity_m_s"]) > handover_m_s
+    if above.any():
+        assert traces["slip"][above].min() > -LOCKED, f"{what}: a wheel locked above the handover speed"
+
+
+FOUR_AXLE_BRAKING = ("braking", "braking_wet_patch")
+
+
+@pytest.mark.parametrize("control", list(VEHICLE_CONTROLS))
+def test_every_vehicle_control_braking_the_four_axle_vehicle_never_turns_a_wheel_backwards(control):
+    """The shipped four-axle controller (config/four_axle/controller.yaml) under every preset, dry and
+    into the wet patch (axle 1 meets it at 1.0 s, axle 4 at 1.7 s; cut at 2 s): omega_i v >= 0 at
+    every RK4 sub-step of every axle. Without the braking envelope axle 1 of every preset but
+    coordinated+lead_margin turned backwards at the wet edge (down to -11.4 rad/s)."""
+    for name in FOUR_AXLE_BRAKING:
+        scenario = replace(FOUR_AXLE_SCENARIOS[name], duration_s=2.0)
+        with AxleSubstepWatch() as watch:
+            traces, _ = run_four_axle(scenario, vehicle=VEHICLE_CONTROLS[control])
+        assert_four_axle_safe(traces, watch.lowest_rad_s, f"{control} on {name}", make_law(controller_values()).limits.handover_speed_m_s)
+
+
+def test_the_n_axle_node_cores_braking_into_the_wet_patch_never_turn_a_wheel_backwards():
+    """The node's layout offline: four ControllerCores (one per joint) fed as the N-joint node feeds
+    them, plain and under the vehicle stage."""
+    from unit.test_vehicle_stage_core import run_cores
+
+    scenario = replace(FOUR_AXLE_SCENARIOS["braking_wet_patch"], duration_s=2.0)
+    for control in ("plain", "coordinated"):
+        with AxleSubstepWatch() as watch:
+            run_cores(scenario, control)
+        assert min(watch.lowest_rad_s) >= 0.0, f"{control}: {watch.lowest_rad_s}"
+
+
+@settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.too_slow], derandomize=True)
+@given(control=st.sampled_from(list(VEHICLE_CONTROLS)), v0=st.floats(3.5, 30.0), mu_max=st.floats(0.16, 0.3),
+       s_max=st.floats(0.07, 0.1), lag=st.sampled_from((0.05, 0.1, 0.2, 0.3)), start_m=st.floats(1.0, 15.0),
+       demand=st.floats(0.3, 1.0))
+def test_a_drawn_four_axle_brake_into_a_wet_patch_never_turns_a_wheel_backwards(control, v0, mu_max, s_max, lag,
+                                                                               start_m, demand):
+    """1.5 s of braking the four-axle vehicle (400 t behind it) into a wet patch (mu_max, s_max) at
+    start_m ahead, a drive of lag tau (``limits.drive_lag_s`` = tau, as the docs say to set it), the
+    driver's demand down to -400 kN: omega_i v >= 0 at every sub-step. The drawn rails keep about
+    what the envelope counts on (``limits.lock_adhesion_fraction`` 0.15 of what the rail carried
+    before the edge, at the slip where the counter-torque acts); on wetter rails (mu_max 0.04-0.13,
+    or s_max 0.05 at 4 m/s) that assumption fails and wheels do turn backwards, and in this range a
+    wheel may still pass slip -0.75 (one of 40 drawn: -0.78 at 28 m/s): docs/four_axle.md."""
+    plant = replace(FOUR_AXLE_TRAIN, wet_start_m=start_m, wet_length_m=200.0, torque_lag_s=lag,
+                    wet_adhesion=AdhesionCurve59(mu_max, s_max, 2.0))
+    scenario = FourAxleScenario("drawn_braking_wet_patch", 1.5, v0, ((0.0, -demand * 400_000.0),), s_d=-0.1,
+                                s0=-0.02, stop_below_m_s=3.0, plant=plant)
+    values = {**controller_values(), "limits.drive_lag_s": lag}
+    with AxleSubstepWatch() as watch:
+        run_four_axle(scenario, values, vehicle=VEHICLE_CONTROLS[control])
+    assert min(watch.lowest_rad_s) >= 0.0, (
+        f"{control} from {v0:.2f} m/s into mu_max {mu_max:.3f}, s_max {s_max:.3f}, tau {lag:.2f} s: a wheel turned "
+        f"backwards (lowest omega sign(v) per axle: {', '.join(f'{w:.2f}' for w in watch.lowest_rad_s)} rad/s)")

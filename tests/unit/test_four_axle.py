@@ -422,13 +422,18 @@ def test_the_fast_cut_keeps_the_leading_axle_at_part_demand_on_the_wet_edge():
     np.testing.assert_array_equal(cut["torque_command_nm"][early], plain["torque_command_nm"][early])
 
 
-def test_braking_into_the_wet_patch_turns_the_leading_wheel_backwards_unless_it_keeps_its_margin():
-    """omega v >= 0 (1 + s >= 0): the plain laws let axle 1 lock and reverse at the wet edge in
-    braking (even the bang-bang bound does); with the braking margin s_d,1 = 0.5 s_d no wheel turns
-    backwards and no axle is lost."""
+def test_braking_into_the_wet_patch_turns_the_leading_wheel_backwards_without_the_envelope_or_the_margin():
+    """omega v >= 0 (1 + s >= 0): without the braking safety's envelope the plain laws let axle 1
+    lock and reverse at the wet edge in braking (even the bang-bang bound does); with the braking
+    margin s_d,1 = 0.5 s_d, or with the envelope (on in config/four_axle/controller.yaml), no wheel
+    turns backwards; the margin also keeps every axle (the envelope alone lets axle 1 slide to
+    slip -0.58)."""
     sc = replace(F.SCENARIOS["braking_wet_patch"], duration_s=2.0)
-    plain, _ = F.run_four_axle(sc)
-    margin, _ = F.run_four_axle(sc, vehicle=F.VEHICLE_CONTROLS["coordinated+lead_margin"])
+    off = {**F.controller_values(), "limits.brake_envelope": False}
+    plain, _ = F.run_four_axle(sc, off)
+    margin, _ = F.run_four_axle(sc, off, vehicle=F.VEHICLE_CONTROLS["coordinated+lead_margin"])
+    shipped, _ = F.run_four_axle(sc)
     assert np.min(1.0 + plain["slip"][:, 0]) < 0.0
     assert np.min(1.0 + margin["slip"]) > 0.5
     assert np.all(np.max(np.abs(margin["slip"]), axis=0) < F.LOST_SLIP)
+    assert np.min(1.0 + shipped["slip"]) > 0.4
