@@ -3,16 +3,17 @@
 # config/ep07_theorem3.yaml, K = 150, beta = 550, K_FT = 700, Gamma scaled by ~(150/400)^2, and c_mu's
 # adapted 2 Hz harmonic (gains.harmonic_hz; beyond the paper: assumes the normal-force oscillation's
 # frequency is known). Estimator kalman_oscillator (the oscillation in its force model) with the
-# wheel-speed reading's std 0.2 % of |omega| (+ 0.005 rad/s), T_N's error 50 N m a sample, F_0
-# drift 100 N/sqrt(s), raised by up to 30x while the omega innovations are too large
+# wheel-speed reading's std 0.27 % of |omega| (+ 0.005 rad/s), T_N's error 50 N m a sample, F_0
+# drift 70 N/sqrt(s), raised by up to 10x while the omega innovations are too large
 # (estimator.innovation_window_s = 50 ms) and to 30 exp(-t/0.3 s) x after each (re)start
-# (estimator.start_boost), when the law pulls the slip to s_d.
-# A play on the command (limits.command_play_nm 20 kN m, its width min(w, 8 x the running mean of
+# (estimator.start_boost), when the law pulls the slip to s_d; the oscillation's drift 50 N/sqrt(s)
+# raised by the square of that innovation boost (estimator.oscillation_boost_power 2: a bounce off
+# 2 Hz is still followed; docs/tuning.md, "The oscillation's drift under the innovation boost").
+# A play on the command (limits.command_play_nm 20 kN m, its width min(w, 12 x the running mean of
 # the command's |second difference|): no play without noise; beyond the paper, docs/tuning.md, "A play
-# on the command"), with Gamma(c_mu) 4 (was 6.33; lower lost the slip on a 1.5 Hz bounce).
-# 0.2 % white noise on omega and v: RMS 0.0011, command at the limit 0.0 %,
-# torque TV 6.9 MN m = 5.1x the clean run's 1.35 (seeds 1-3: RMS 0.0010, 0.0 %, 4.7-5.0x; before the play
-# 15.2 MN m = 7.2x the clean run's 2.10; shipped file: 0.004, 75 %, 47x).
+# on the command"), with Gamma(c_mu) 2 (was 4; 6.33 before the play).
+# 0.2 % white noise on omega and v: RMS 0.0008, command at the limit 0.0 %,
+# torque TV 3.48 MN m = 2.86x the clean run's 1.22 (seeds 1-3: 2.78-2.89x; the previous file 6.9 MN m = 5.1x; shipped file: 0.004, 75 %, 47x).
 # Braking started at 6 m/s loses the slip with K = 150 (the open-loop pole grows like 1/v): K is
 # scheduled as K (10/v)^2 below 10 m/s (gains.k_reference_speed_m_s). Not the default file: the
 # compiled kernel (railslip_sim/scenarios/kernel.py) does not run these stages, the paper laws'
@@ -30,11 +31,14 @@
 #   python -m railslip_sim.tools.tune --law theorem3 --base config/noise/ep07_theorem3.yaml --set gains.beta=550 --jobs 2 --write config/noise/ep07_theorem3.yaml
 # then, by hand from grids (docs/tuning.md, "A play on the command"), cost 7.612:
 #   python -m railslip_sim.tools.tune --law theorem3 --base config/noise/ep07_theorem3.yaml --set gains.gamma=4:0.42:0.42 limits.command_play_nm=20000 limits.command_play_noise_gain=8 --jobs 2
+# then, by hand from grids (docs/tuning.md, "The oscillation's drift under the innovation boost"; the
+# scoring in tests/bench/bench_noise.py and seeds/bounces beside it):
+#   python -m railslip_sim.tools.tune --law theorem3 --base config/noise/ep07_theorem3.yaml --set gains.gamma=2:0.42:0.42 estimator.oscillation_drift_n=50 estimator.oscillation_boost_power=2 estimator.adhesion_force_drift_n=70 estimator.wheel_speed_noise_relative=0.0027 limits.command_play_noise_gain=12 estimator.drift_boost_max=10 --jobs 2
 /**:
   ros__parameters:
     base_params_file: ep07_theorem3.yaml
     gains:
-      gamma: [4.0, 0.42, 0.42]
+      gamma: [2.0, 0.42, 0.42]
       harmonic_hz: 2.0
       harmonic_phase_lead_rad: 1.4
       gamma_harmonic: 3.0
@@ -44,14 +48,16 @@
       k_reference_speed_m_s: 10.0
     limits:
       command_play_nm: 20000.0
-      command_play_noise_gain: 8.0
+      command_play_noise_gain: 12.0
     estimator:
       type: kalman_oscillator
-      adhesion_force_drift_n: 100.0
-      oscillation_drift_n: 300.0
+      adhesion_force_drift_n: 70.0
+      oscillation_drift_n: 50.0
+      oscillation_boost_power: 2.0
+      drift_boost_max: 10.0
       oscillation_hz: 2.0
       wheel_speed_noise_rad_s: 0.005
-      wheel_speed_noise_relative: 0.002
+      wheel_speed_noise_relative: 0.0027
       innovation_window_s: 0.05
       start_boost: 30.0
       start_boost_s: 0.3

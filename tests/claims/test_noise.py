@@ -16,7 +16,7 @@ NOISE_GAINS = ("gains.k", "gains.beta", "gains.k_ft", "gains.gamma", "gains.harm
                "estimator.adhesion_force_drift_n", "estimator.oscillation_drift_n", "estimator.oscillation_hz",
                "estimator.wheel_speed_noise_rad_s", "estimator.wheel_speed_noise_relative", "estimator.innovation_window_s",
                "estimator.drift_boost_max", "estimator.start_boost", "estimator.start_boost_s", "estimator.torque_noise_nm",
-               "limits.command_play_nm", "limits.command_play_noise_gain")
+               "limits.command_play_nm", "limits.command_play_noise_gain", "estimator.oscillation_boost_power")
 
 
 def noise_tuned(law):
@@ -67,10 +67,13 @@ def total_variation_ratio(traces, clean_traces):
 
 def test_two_tenths_percent_noise_on_omega_and_v_with_the_harmonic_and_lower_gains():
     """0.2 % white on omega and v (issue 13's hardest row; targets RMS <= 0.002, at the limit
-    <= 2 %, torque TV <= 3x the clean run): config/noise/ep07_theorem3.yaml measured 0.0012, 0.0 %,
-    5.1x = 6.9 MN m over a clean 1.35 (docs/tuning.md, "A play on the command"), bounds 0.0016, 1 %,
-    6x and 8 MN m; before the play (Gamma(c_mu) 6.33, no play) 0.0012, 0.07 %, 7.2x = 15.2 MN m,
-    and these gains without the play 10.6x = 14.7 MN m over 1.39 (checked below). The overlay of the
+    <= 2 %, torque TV <= 3x the clean run): config/noise/ep07_theorem3.yaml measured 0.0008, 0.0 %,
+    2.86x = 3.48 MN m over a clean 1.22 (docs/tuning.md, "The oscillation's drift under the
+    innovation boost"), bounds 0.0016, 1 %, 3.3x and 4.2 MN m; the same file with the oscillation's
+    drift of before (300 N/sqrt(s), not boosted) 4.2x (checked below); the previous file (Gamma(c_mu)
+    4, the play, drift 300) 0.0011, 0.0 %, 5.1x = 6.9 MN m over 1.35; before the play (Gamma(c_mu)
+    6.33, no play) 0.0012, 0.07 %, 7.2x = 15.2 MN m, and these gains without the play 7.1x (checked
+    below). The overlay of the
     previous round (fixed wheel-speed std 0.035 rad/s, F_0 drift 1500 N/sqrt(s), no boosts, beta
     700): 0.0018, 5.0 %, 25.1x = 46.1 MN m; this round's intermediate files: 0.0016, 1.2 %, 15.6x
     = 28.5 MN m (drift 1000); 0.0013, 0.3 %, 7.4x = 22.3 MN m over a clean TV of 3.0 (drift 200,
@@ -88,18 +91,23 @@ def test_two_tenths_percent_noise_on_omega_and_v_with_the_harmonic_and_lower_gai
     prev_traces, prev, _ = run_case("theorem3", scenario)
     assert m.rms_slip_error <= 0.0016 and m.adhesion_utilisation >= 0.998  # 99.91 % measured (no target here)
     assert saturated_fraction(traces) <= 0.01
-    assert total_variation_ratio(traces, clean_traces) <= 6.0
-    assert np.sum(np.abs(np.diff(traces["torque_command_nm"]))) <= 8e6
+    assert total_variation_ratio(traces, clean_traces) <= 3.3
+    assert np.sum(np.abs(np.diff(traces["torque_command_nm"]))) <= 4.2e6
+    # the oscillation's drift of before (300 N/sqrt(s), fixed): 4.2x measured
+    fixed_osc = {**tuned, "estimator.oscillation_drift_n": 300.0, "estimator.oscillation_boost_power": 0.0}
+    fixed_traces, _, _ = run_case("theorem3", scenario, controller=fixed_osc)
+    fixed_clean, _, _ = run_case("theorem3", controller=fixed_osc)
+    assert total_variation_ratio(fixed_traces, fixed_clean) > 3.8
     # the estimated slip's step per sample (what the laws amplify into the command's TV), after 2 s:
-    # 0.00017 measured, the previous round's filter 0.00046
+    # 0.00009 measured, the previous file's filter 0.00017, the previous round's 0.00046
     no_play = {**tuned, "limits.command_play_nm": 0.0}
     no_play_traces, _, _ = run_case("theorem3", scenario, controller=no_play)
     no_play_clean, _, _ = run_case("theorem3", controller=no_play)
-    assert total_variation_ratio(no_play_traces, no_play_clean) > 9.0  # 10.6 measured
-    # the play's width follows the noise: the clean run keeps its command (TV 1.35 against 1.39)
+    assert total_variation_ratio(no_play_traces, no_play_clean) > 6.0  # 7.1 measured
+    # the play's width follows the noise: the clean run keeps its command (TV within 0.6 %)
     assert abs(total_variation_ratio(clean_traces, no_play_clean) - 1.0) < 0.05
     late = traces["t_s"] >= 2.0
-    assert np.std(np.diff(traces["slip_estimated"][late])) <= 0.00025
+    assert np.std(np.diff(traces["slip_estimated"][late])) <= 0.00013
     assert saturated_fraction(walk_traces) > 0.10  # measured with the play; 0.0 % above
     assert prev.rms_slip_error > 0.0035 and saturated_fraction(prev_traces) > 0.6
     assert clean.rms_slip_error <= 0.0005 and clean.adhesion_utilisation >= 0.999
@@ -135,22 +143,28 @@ def test_the_noise_tuned_gains_brake_from_6_m_s_only_with_the_speed_scheduled_k(
 
 
 def test_two_tenths_percent_noise_theorem6_overlay():
-    """config/noise/ep07_theorem6.yaml on the 0.2 % row: RMS 0.0012, at the limit 0.0 %, TV 5.0x the
-    clean run (measured; before the play and Gamma(c_mu) 0.056 -> 0.04: 8.5x; the previous round's
-    overlay 0.0016, 4.2 %, 28.5x); clean RMS 0.0002."""
+    """config/noise/ep07_theorem6.yaml on the 0.2 % row: RMS 0.0008, at the limit 0.0 %, TV 2.74x the
+    clean run (measured; the previous file, oscillation drift 300 fixed and Gamma(c_mu) 0.04: 5.0x;
+    before the play and Gamma(c_mu) 0.056 -> 0.04: 8.5x; the previous round's overlay 0.0016, 4.2 %,
+    28.5x); clean RMS 0.0002."""
     tuned = noise_tuned("theorem6")
     traces, m, _ = run_case("theorem6", "suite/noise/white_both_0p2.yaml", controller=tuned)
     clean_traces, clean, _ = run_case("theorem6", controller=tuned)
     assert m.rms_slip_error <= 0.0016 and saturated_fraction(traces) <= 0.01
-    assert total_variation_ratio(traces, clean_traces) <= 6.0
+    assert total_variation_ratio(traces, clean_traces) <= 3.3
     assert clean.rms_slip_error <= 0.0005 and clean.adhesion_utilisation >= 0.999
 
 
 def test_the_noise_overlay_holds_a_bounce_half_a_hertz_off_its_harmonic():
     """The overlays' 2 Hz (harmonic and filter) on a plant whose N(t) oscillates at 1.5 Hz, 0.2 %
-    noise: not lost (RMS 0.0051 measured). This is what keeps Gamma(c_mu) at 4 with the play: at 2
-    (TV 4.6x the clean run) or 3 the slip was lost here (RMS 0.22 / 0.08 measured)."""
+    noise: not lost (RMS 0.0055, max |s| 0.113 measured). The innovation boost of the oscillation's
+    drift (estimator.oscillation_boost_power 2) is what holds it with the small drift (50 N/sqrt(s))
+    and Gamma(c_mu) 2: without it the slip is lost (max |s| 1.7, RMS 0.36 measured); with the
+    drift fixed at 300, Gamma(c_mu) 2 or 3 lost it too (RMS 0.22 / 0.08, the previous file)."""
     tuned = noise_tuned("theorem3")
-    traces, m, _ = run_case("theorem3", "suite/noise/white_both_0p2.yaml", controller=tuned,
-                            scenario_overrides={"plant.normal_force_frequency_hz": 1.5})
+    bounce = {"plant.normal_force_frequency_hz": 1.5}
+    traces, m, _ = run_case("theorem3", "suite/noise/white_both_0p2.yaml", controller=tuned, scenario_overrides=bounce)
     assert np.max(np.abs(traces["slip"][traces["t_s"] >= 0.5])) < 0.2 and m.rms_slip_error < 0.01
+    fixed, _, _ = run_case("theorem3", "suite/noise/white_both_0p2.yaml",
+                           controller={**tuned, "estimator.oscillation_boost_power": 0.0}, scenario_overrides=bounce)
+    assert np.max(np.abs(fixed["slip"][fixed["t_s"] >= 0.5])) > 0.5
