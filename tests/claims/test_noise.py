@@ -146,13 +146,20 @@ def test_two_tenths_percent_noise_theorem6_overlay():
     """config/noise/ep07_theorem6.yaml on the 0.2 % row: RMS 0.0008, at the limit 0.0 %, TV 2.74x the
     clean run (measured; the previous file, oscillation drift 300 fixed and Gamma(c_mu) 0.04: 5.0x;
     before the play and Gamma(c_mu) 0.056 -> 0.04: 8.5x; the previous round's overlay 0.0016, 4.2 %,
-    28.5x); clean RMS 0.0002."""
+    28.5x); clean RMS 0.0002. On a plant bouncing at 1.5 Hz (the file's 2 Hz) held (RMS 0.0055, max
+    |s| 0.113 measured), lost without the oscillation drift's boost (max |s| 2.3)."""
     tuned = noise_tuned("theorem6")
     traces, m, _ = run_case("theorem6", "suite/noise/white_both_0p2.yaml", controller=tuned)
     clean_traces, clean, _ = run_case("theorem6", controller=tuned)
     assert m.rms_slip_error <= 0.0016 and saturated_fraction(traces) <= 0.01
     assert total_variation_ratio(traces, clean_traces) <= 3.3
     assert clean.rms_slip_error <= 0.0005 and clean.adhesion_utilisation >= 0.999
+    bounce = {"plant.normal_force_frequency_hz": 1.5}
+    held, held_m, _ = run_case("theorem6", "suite/noise/white_both_0p2.yaml", controller=tuned, scenario_overrides=bounce)
+    assert np.max(np.abs(held["slip"][held["t_s"] >= 0.5])) < 0.2 and held_m.rms_slip_error < 0.01
+    fixed, _, _ = run_case("theorem6", "suite/noise/white_both_0p2.yaml",
+                           controller={**tuned, "estimator.oscillation_boost_power": 0.0}, scenario_overrides=bounce)
+    assert np.max(np.abs(fixed["slip"][fixed["t_s"] >= 0.5])) > 0.5
 
 
 def test_the_noise_overlay_holds_a_bounce_half_a_hertz_off_its_harmonic():
