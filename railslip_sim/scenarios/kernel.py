@@ -28,6 +28,14 @@ the runner uses the kernel then and the readable loop otherwise (``run_closed_lo
 ``RAILSLIP_COMPILED=0`` switches it off with the compiled plants). After a kernel run the plant,
 the sensors, the estimator and the law hold the state the readable loop would leave them in.
 Tested against the readable loop: tests/unit/test_kernel.py (slip and torque traces to 1e-9).
+
+:func:`closed_loop_batch` (through :func:`run_kernel_batch`, used by
+``runner.run_closed_loops`` and the sweep) runs B EP07 cases of one structure (:func:`batch_key`)
+in lock step in one call: the plant's RK4 sub-steps vectorised across the cases, everything else
+per case with this module's functions, the sensor noise from pre-drawn streams of the plants'
+own generators (the same numbers in the same order; the generators are left where the one-case
+kernel leaves them). Each case's traces and final state are the one-case kernel's bit for bit,
+whatever else is in the batch (tests/unit/test_kernel_batch.py).
 """
 
 from __future__ import annotations
@@ -732,6 +740,12 @@ def closed_loop(k0, k1, block, ps, pv, base, friction, resistance, rc_t, rc_mu, 
                 uses_accel, sup_state, stop_below, prof_t, prof_s, dt, law_r):
     """Control steps k0 .. k1-1 of run_closed_loop on the EP07 bogie (its loop body, in its order).
     Returns (the step it stopped before, 0) or (k, 1) when the law gave a non-finite command at k."""
+    # the arrays untracked (_untracked): the step's views and calls take no atomic reference counts (one-case
+    # kernel 2.26-2.39 -> 1.60-1.68 us a period, A/B in one window)
+    block, ps, pv, friction, resistance = _untracked(block), _untracked(ps), _untracked(pv), _untracked(friction), \
+        _untracked(resistance)
+    sp, ss, dl_t, dl_v, ep, es, lp, ls = _untracked(sp), _untracked(ss), _untracked(dl_t), _untracked(dl_v), \
+        _untracked(ep), _untracked(es), _untracked(lp), _untracked(ls)
     sample = np.empty(6)
     rhs_out = np.empty(4)
     truth = np.empty(9)
@@ -783,6 +797,8 @@ def rig_closed_loop(k0, k1, block, ps, pv, quantum, current_noise, n_sub, h, rng
                     tracking, loop, lp, ls, uses_accel, sup_state, stop_below, prof_t, prof_s, dt, law_r):
     """As closed_loop, on the PMSM rig (PMSMRig.measure/truth/step; ps = x[0..6], t, command, i_d, i_q
     measured last)."""
+    block, ps, pv, ep, es, lp, ls = _untracked(block), _untracked(ps), _untracked(pv), _untracked(ep), \
+        _untracked(es), _untracked(lp), _untracked(ls)
     sample = np.empty(6)
     rhs_out = np.empty(7)
     truth = np.empty(9)
@@ -845,7 +861,10 @@ if compiled.AVAILABLE:
 
     @_intrinsic
     def _data_pointer(typingctx, arr):
-        """The data pointer of a C-contiguous array (for numba.carray)."""
+        """The data pointer of a C-contiguous array (for numba.carray); another layout does not compile."""
+        if not isinstance(arr, _types.Array) or arr.layout != "C":
+            raise numba.core.errors.TypingError(f"_untracked needs a C-contiguous array, got {arr}")
+
         def codegen(context, builder, signature, args):
             return context.make_array(signature.args[0])(context, builder, args[0]).data
         return _types.CPointer(arr.dtype)(arr), codegen
@@ -856,8 +875,11 @@ if compiled.AVAILABLE:
         column views: a view of a tracked array costs two atomic reference-count operations, and the batch
         made ~12 a case and period (measured: a third of the loop's time). The caller keeps ``a`` alive."""
         return numba.carray(_data_pointer(a), a.shape)
-else:  # pragma: no cover
+else:  # pragma: no cover - without numba nothing here is called
     _njit_vec = _njit_vec_inline = _njit
+
+    def _untracked(a):
+        return a
 
 
 @_njit_vec_inline
@@ -1332,7 +1354,9 @@ def run_kernel(plant, law, scenario, block, estimator=None, supervisor=None, pro
     return _finish(plant, law, estimator, ls, es, block, k, err)
 
 
-BATCH_MIN = 8  # fewer cases than this sharing a batch_key run one by one (the batch's loops cost more below)
+# fewer runs sharing a batch_key run one by one: the batch ran a case at 0.8-0.9 x the one-case kernel's speed
+# with 2 cases, 1.3 x with 4, 1.7-1.9 x with 8, 3.3 x with 64 (the shipped Sec. 3 pipeline, tests/bench/bench_sweep.py)
+BATCH_MIN = 4
 
 
 def batch_key(plant, law, scenario, estimator=None, supervisor=None):
