@@ -1,0 +1,127 @@
+# SPDX-License-Identifier: Apache-2.0
+"""Where the whole-run utilisation of the four tau = 0.3 s drops goes (issue 14): the loss of each
+time window, in points of the run's available force (t >= 0.5 s, the report's whole-run window),
+for each row of the adhesion-loss report; and, with ``--landing``, a non-causal one-switch landing
+bound: the exact-model oracle before the drop, from the first period after the rail change
+(causal cut) -T_max until t_switch, +T_max until the slip is back at the new peak, then the
+oracle at the peak, with t_switch searched on a grid (it knows the drop; not realisable).
+
+    PYTHONPATH=. .venv/bin/python tests/bench/bench_drop_windows.py [--rows theorem3_cfb,exact_model_oracle]
+        [--landing] [--grid 2.66:2.85:0.0025]
+
+Deterministic (seeded sensors, ideal references): the figures repeat exactly.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
+
+from railslip_control.paths import config_dir  # noqa: E402
+from railslip_control.runtime.parameters import load_params_file, make_estimator, make_law  # noqa: E402
+from railslip_sim.evaluation import adhesion_loss as A  # noqa: E402
+from railslip_sim.scenarios.loader import load_scenario  # noqa: E402
+from railslip_sim.scenarios.runner import run_closed_loop  # noqa: E402
+
+DROPS = ("drop_020_kept", "drop_020_moved", "drop_012_kept", "drop_012_moved")
+EDGES = (0.5, 2.5, 2.7, 2.85, 3.5, 3.7, math.inf)  # start, spin-up, recovery, climb, return to dry, rest
+
+
+def window_losses(traces) -> list[float]:
+    """Loss of each window [EDGES[i], EDGES[i+1]) in points of the run's available force."""
+    t = np.asarray(traces["t_s"])
+    used = np.sign(traces["s_d"]) * traces["adhesion_force_n"]
+    avail = np.asarray(traces["available_force_n"])
+    total = avail[t >= 0.5].sum()
+    return [float(100.0 * (avail[m] - used[m]).sum() / total)
+            for m in ((t >= a) & (t < b) for a, b in zip(EDGES, EDGES[1:]))]
+
+
+class LandingBound:
+    """The one-switch landing bound of the module docstring (wraps the exact-model oracle)."""
+
+    uses_acceleration = False
+
+    def __init__(self, plant, oracle, t_switch_s: float, torque_max_nm: float) -> None:
+        self.plant, self.oracle, self.t_switch_s, self.t_max = plant, oracle, t_switch_s, torque_max_nm
+        self.phase, self.prev = 0, None
+        self.t_nd, self.status = math.nan, "tracking"
+
+    def adaptive_state(self):
+        return (math.nan,) * 6
+
+    def __getattr__(self, name):  # what the runner reads of a law (model, ...): the oracle's
+        return getattr(self.oracle, name)
+
+    def step(self, omega_rad_s, v_m_s, torque_nm, s_d, dt_s, accel_m_s2=0.0, s_d_rate_1_s=0.0):
+        p = self.plant.params
+        curve = p.curve_at(self.plant.t_s)
+        changed = self.phase == 0 and self.prev is not None and curve.mu_max < self.prev.mu_max
+        self.prev = curve
+        if changed:  # the period in which the rail changed: the cut starts with the next sample
+            self.phase = 1
+        elif self.phase in (1, 2):
+            x = self.plant.x
+            s = (x[0] * p.wheel_radius_m - x[1]) / x[1]
+            if self.phase == 1 and self.plant.t_s >= self.t_switch_s:
+                self.phase = 2
+            if self.phase == 2 and s <= p.peak(curve, x[1])[0]:
+                self.phase = 3
+                self.oracle._t_nd_prev = math.nan
+            else:
+                self.status = "saturated"
+                return -self.t_max if self.phase == 1 else self.t_max
+        return self.oracle.step(omega_rad_s, v_m_s, torque_nm, s_d, dt_s, accel_m_s2, s_d_rate_1_s)
+
+
+def run_landing(drop: str, t_switch_s: float, duration_s: float | None = None):
+    cfg = load_scenario(config_dir() / "adhesion_loss" / f"{drop}.yaml")
+    scenario = cfg.scenario if duration_s is None else replace(cfg.scenario, duration_s=duration_s)
+    values = load_params_file(config_dir() / "ep07_theorem3_cfb.yaml")
+    plant, law = cfg.make_plant(), make_law(values)
+    oracle = A._ExactModelOracle(plant, law.model, law.limits.torque_max_nm)
+    bound = LandingBound(plant, oracle, t_switch_s, law.limits.torque_max_nm)
+    return run_closed_loop(plant, bound, scenario, estimator=make_estimator(values), supervisor=A._OracleReference(plant))
+
+
+def line(name: str, drop: str, traces) -> str:
+    losses = " | ".join(f"{x:.2f}" for x in window_losses(traces))
+    return (f"| {drop} | {name} | {A.window_utilisation(traces, 0.5) * 100:.2f} % | "
+            f"{A.window_utilisation(traces, 2.5, 3.5) * 100:.2f} % | {losses} |")
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--rows", default="theorem3_cfb,theorem6_cfb,exact_model_oracle,causal_bang_bang_bound")
+    ap.add_argument("--landing", action="store_true")
+    ap.add_argument("--grid", default="2.66:2.85:0.0025", help="t_switch grid start:stop:step [s]")
+    args = ap.parse_args(argv)
+    heads = " | ".join(f"{a}-{b}" for a, b in zip(EDGES, EDGES[1:]))
+    print(f"| drop | row | whole run | drop second | loss [points] {heads} |\n|---|---|---|---|" + "---|" * (len(EDGES) - 1))
+    for drop in DROPS:
+        for name in [r for r in args.rows.split(",") if r]:
+            traces, _ = A.run_row(name, config_dir() / "adhesion_loss" / f"{drop}.yaml", config_dir())
+            print(line(name, drop, traces), flush=True)
+        if args.landing:
+            lo, hi, step = (float(x) for x in args.grid.split(":"))
+            grid = np.arange(lo, hi + 0.5 * step, step)
+
+            def drop_second_loss(ts):
+                tr = run_landing(drop, float(ts), duration_s=3.5)
+                m = (tr["t_s"] >= 2.5) & (tr["t_s"] < 3.5)
+                return float((tr["available_force_n"][m] - tr["adhesion_force_n"][m]).sum())
+
+            best = min(grid, key=drop_second_loss)
+            print(line(f"landing bound, t_switch {best:.4f} s", drop, run_landing(drop, float(best))), flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
