@@ -968,6 +968,11 @@ def _b_rk4(X, U, t_s, h, n_sub, P, fv, rv, uniform, K, S, TF, FF, NT, NH, NE):
             NT[c] = NE[c]
 
 
+# _control inlined into the batch's loop (a call passes its seven arrays as ~50 words): 0.78-0.84 -> 0.71-0.75 us a
+# case and period (A/B, 3 pairs); the one-case kernel keeps the call (compile time)
+_control_inline = _njit_inline(_control.py_func) if compiled.AVAILABLE else _control
+
+
 @_njit
 def closed_loop_batch(n, blocks, X, TS, CMD, CURVE, P, base, friction, resistance, rc_t, rc_mu, rc_smax, rc_kappa,
                       n_sub, h, normals, uniforms, SP, SS, DLT, DLV, est_kind, EP, ES, law_kind, tracking, loop, LP,
@@ -1043,9 +1048,9 @@ def closed_loop_batch(n, blocks, X, TS, CMD, CURVE, P, base, friction, resistanc
                 continue
             truth[0], truth[1], truth[2], truth[3], truth[4] = t, s_true, v, omega, xc[2]
             truth[5], truth[6], truth[7], truth[8] = mu * normal, pv[E_MU] * factor * normal, normal, xc[3]
-            t_z = _control(blocks[c, k], truth, omega_m, v_m, accel_m, xc[2], s_d, s_d_rate, dt, est_kind, EP[c],
-                           ES[c], adaptive, tracking, loop, LP[c], LS[c], uses_accel, sup_state, LP[c, L_R], sample,
-                           decay[c])
+            t_z = _control_inline(blocks[c, k], truth, omega_m, v_m, accel_m, xc[2], s_d, s_d_rate, dt, est_kind,
+                                  EP[c], ES[c], adaptive, tracking, loop, LP[c], LS[c], uses_accel, sup_state, LP[c, L_R],
+                                  sample, decay[c])
             if not math.isfinite(t_z):
                 out_k[c], out_err[c] = k, 1
                 active[c] = False

@@ -12,6 +12,7 @@ every law exactly its inputs.
 from __future__ import annotations
 
 import math
+import threading
 from dataclasses import dataclass, field
 from typing import Callable
 
@@ -171,7 +172,8 @@ def run_closed_loop(plant, law: SlipLaw, scenario: Scenario,
     return {name: block[i, :k] for i, name in enumerate(TRACE_FIELDS)}
 
 
-_REUSED: list = [np.empty((0, 0, len(TRACE_FIELDS)))]  # run_closed_loops(reuse=True)'s block
+_REUSED = threading.local()  # run_closed_loops(reuse=True)'s block, one per thread (a Dask worker may run
+# several tasks at once in threads)
 
 
 def run_closed_loops(runs, scenarios, wall_s: list | None = None, reuse: bool = False) -> list:
@@ -186,7 +188,8 @@ def run_closed_loops(runs, scenarios, wall_s: list | None = None, reuse: bool = 
     tests/unit/test_kernel_batch.py; a batch's traces are views into one block per batch) or the
     exception it raised. ``wall_s``, if given, is filled with each run's share of the wall time.
     ``reuse``: the batch's block is the one of the last such call when it is large enough (a new one
-    costs ~0.4 ms of page faults a 5 s case): the traces are then valid only until the next call."""
+    costs ~0.4 ms of page faults a 5 s case): the traces are then valid only until the next such call
+    in the same thread."""
     import time
 
     from railslip_sim.scenarios import kernel as K
@@ -207,9 +210,10 @@ def run_closed_loops(runs, scenarios, wall_s: list | None = None, reuse: bool = 
             if not reuse:
                 blocks = np.empty(shape)
             else:
-                if _REUSED[0].size < shape[0] * n * shape[2]:
-                    _REUSED[0] = np.empty(shape)
-                blocks = _REUSED[0].reshape(-1)[:shape[0] * n * shape[2]].reshape(shape)
+                held = getattr(_REUSED, "block", None)
+                if held is None or held.size < shape[0] * n * shape[2]:
+                    held = _REUSED.block = np.empty(shape)
+                blocks = held.reshape(-1)[:shape[0] * n * shape[2]].reshape(shape)
             try:
                 done = K.run_kernel_batch([runs[i] for i in members], scenario, blocks)
             except Exception as exc:  # noqa: BLE001 - every run of the batch reports it, none is dropped

@@ -171,3 +171,35 @@ def test_the_sweeps_batched_task_gives_the_rows_of_its_cases_run_one_by_one(tmp_
 
 def _row(value):
     return {k: v for k, v in value.items() if k != "wall_s"}
+
+
+def test_reused_trace_blocks_are_per_thread_and_give_the_same_traces():
+    """run_closed_loops(reuse=True) (the sweep's task): two threads at once (the kernel releases the GIL; a
+    Dask worker may run tasks in threads) each get their own block; a later, smaller batch in the same
+    thread reuses it; every run's traces equal its traces from a fresh block."""
+    import threading
+
+    case = dict(gain_scale=1.0, noise=(0.02, 0.01, 0.0), band=0.0, encoder=0.0, delay=0.0, outliers=0.0, accel=0.0,
+                lag=0.3, ck=False, mass=20000.0, mu=0.3, rail_mu=(0.1, 0.3), v0=12.0)
+    scenario = scenario_for(False)
+
+    def makes(first, count):
+        return [make_case("theorem3", {**case, "seed": first + i, "mass": 18000.0 + 500.0 * i}, False, False, "kalman",
+                          True) for i in range(count)]
+    fresh = {first: run_closed_loops([m() for m in makes(first, 6)], [scenario] * 6) for first in (0, 100)}
+    errors = []
+
+    def worker(first):
+        try:
+            for count in (6, 4):
+                got = run_closed_loops([m() for m in makes(first, count)], [scenario] * count, reuse=True)
+                for a, b in zip(got, fresh[first]):
+                    assert all(np.array_equal(a[k], b[k], equal_nan=True) for k in b)
+        except BaseException as exc:  # noqa: BLE001 - handed to the test's thread
+            errors.append(exc)
+    threads = [threading.Thread(target=worker, args=(first,)) for first in (0, 100)]
+    for th in threads:
+        th.start()
+    for th in threads:
+        th.join()
+    assert not errors, errors
