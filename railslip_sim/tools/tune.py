@@ -66,12 +66,14 @@ TARGETS = (
 )
 
 
-def evaluate(law: str, overrides: dict[str, Any], scenario: str, base_file: str | None = None) -> dict[str, float]:
-    """Run one candidate on one scenario; the metrics the cost needs."""
+def evaluate(law: str, overrides: dict[str, Any], scenario: str, base_file: str | None = None,
+             scenario_overrides: dict[str, Any] | None = None) -> dict[str, float]:
+    """Run one candidate on one scenario; the metrics the cost needs. ``scenario_overrides`` lays
+    scenario parameters (e.g. ``{"seed": 1}``) over the scenario's file."""
     from railslip_control.runtime.parameters import load_params_file, make_estimator, make_law, validate
     from railslip_sim.evaluation.metrics import run_metrics
     from railslip_sim.evaluation.suite import LOST_SLIP
-    from railslip_sim.scenarios.loader import load_scenario
+    from railslip_sim.scenarios.loader import build_scenario, load_scenario
     from railslip_sim.scenarios.runner import run_closed_loop
 
     values = load_params_file(base_file or config_dir() / f"ep07_{law}.yaml")
@@ -80,6 +82,8 @@ def evaluate(law: str, overrides: dict[str, Any], scenario: str, base_file: str 
     if reasons:
         raise ValueError("; ".join(reasons))
     cfg = load_scenario(config_dir() / scenario)
+    if scenario_overrides:
+        cfg = build_scenario({**cfg.values, **scenario_overrides})
     traces = run_closed_loop(cfg.make_plant(), make_law(values), cfg.scenario, estimator=make_estimator(values))
     m = run_metrics(traces)
     after = traces["t_s"] >= 0.5
