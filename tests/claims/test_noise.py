@@ -16,7 +16,8 @@ NOISE_GAINS = ("gains.k", "gains.beta", "gains.k_ft", "gains.gamma", "gains.harm
                "estimator.adhesion_force_drift_n", "estimator.oscillation_drift_n", "estimator.oscillation_hz",
                "estimator.wheel_speed_noise_rad_s", "estimator.wheel_speed_noise_relative", "estimator.innovation_window_s",
                "estimator.drift_boost_max", "estimator.start_boost", "estimator.start_boost_s", "estimator.torque_noise_nm",
-               "limits.command_play_nm", "limits.command_play_noise_gain", "estimator.oscillation_boost_power")
+               "limits.command_play_nm", "limits.command_play_noise_gain", "estimator.oscillation_boost_power",
+               "estimator.gate_sigma")
 
 
 def noise_tuned(law):
@@ -143,11 +144,13 @@ def test_the_noise_tuned_gains_brake_from_6_m_s_only_with_the_speed_scheduled_k(
 
 
 def test_two_tenths_percent_noise_theorem6_overlay():
-    """config/noise/ep07_theorem6.yaml on the 0.2 % row: RMS 0.0008, at the limit 0.0 %, TV 2.74x the
-    clean run (measured; the previous file, oscillation drift 300 fixed and Gamma(c_mu) 0.04: 5.0x;
-    before the play and Gamma(c_mu) 0.056 -> 0.04: 8.5x; the previous round's overlay 0.0016, 4.2 %,
-    28.5x); clean RMS 0.0002. On a plant bouncing at 1.5 Hz (the file's 2 Hz) held (RMS 0.0055, max
-    |s| 0.113 measured), lost without the oscillation drift's boost (max |s| 2.3)."""
+    """config/noise/ep07_theorem6.yaml on the 0.2 % row: RMS 0.0008, at the limit 0.0 %, TV 2.62x the
+    clean run (seeds 0-3 2.61-2.72x measured; the file before the gate change, gate 6 and Gamma(c_mu)
+    0.017: 2.72-2.88x; oscillation drift 300 fixed and Gamma(c_mu) 0.04: 5.0x; before the play and
+    Gamma(c_mu) 0.056 -> 0.04: 8.5x; the previous round's overlay 0.0016, 4.2 %, 28.5x); clean RMS
+    0.0002. On a plant bouncing at 1.5 Hz (the file's 2 Hz) held (RMS 0.0059, max |s| 0.12
+    measured); without the oscillation drift's boost RMS 0.0124, max error 0.038, 1.6 % at the limit
+    (with the gate of before, 6 std, lost without the boost: max |s| 2.3)."""
     tuned = noise_tuned("theorem6")
     traces, m, _ = run_case("theorem6", "suite/noise/white_both_0p2.yaml", controller=tuned)
     clean_traces, clean, _ = run_case("theorem6", controller=tuned)
@@ -157,9 +160,26 @@ def test_two_tenths_percent_noise_theorem6_overlay():
     bounce = {"plant.normal_force_frequency_hz": 1.5}
     held, held_m, _ = run_case("theorem6", "suite/noise/white_both_0p2.yaml", controller=tuned, scenario_overrides=bounce)
     assert np.max(np.abs(held["slip"][held["t_s"] >= 0.5])) < 0.2 and held_m.rms_slip_error < 0.01
-    fixed, _, _ = run_case("theorem6", "suite/noise/white_both_0p2.yaml",
-                           controller={**tuned, "estimator.oscillation_boost_power": 0.0}, scenario_overrides=bounce)
-    assert np.max(np.abs(fixed["slip"][fixed["t_s"] >= 0.5])) > 0.5
+    _, fixed_m, _ = run_case("theorem6", "suite/noise/white_both_0p2.yaml",
+                             controller={**tuned, "estimator.oscillation_boost_power": 0.0}, scenario_overrides=bounce)
+    assert fixed_m.rms_slip_error > 0.01
+
+
+def test_theorem6_overlay_holds_three_percent_velocity_noise_on_another_seed():
+    """The 3 % white-v row (target: not lost, utilisation >= 95 %) with sensor-noise seed 1:
+    config/noise/ep07_theorem6.yaml measured 99.89 % (max error 0.013). With the innovation gate of
+    before (estimator.gate_sigma 6: the filter's v std 0.02 m/s against the reading's 0.3, so most
+    v readings were rejected and the start's v error of +0.16 m/s stayed; the estimated slip 0.013
+    low, the wheel ran off the adhesion peak at 0.12 s and the gate then rejected 25 omega readings
+    in a row while the command came back up) the slip is lost (max |s| 1.7, utilisation 39 %;
+    the previous file: 1.7, 38 %). docs/tuning.md, "The innovation gate and the seeds"."""
+    tuned = noise_tuned("theorem6")
+    seed1 = {"seed": 1}
+    traces, m, _ = run_case("theorem6", "suite/noise/white_v_3.yaml", controller=tuned, scenario_overrides=seed1)
+    assert np.max(np.abs(traces["slip"][traces["t_s"] >= 0.5])) < 0.2 and m.adhesion_utilisation >= 0.97
+    gated, _, _ = run_case("theorem6", "suite/noise/white_v_3.yaml", controller={**tuned, "estimator.gate_sigma": 6.0},
+                           scenario_overrides=seed1)
+    assert np.max(np.abs(gated["slip"][gated["t_s"] >= 0.5])) > 0.5
 
 
 def test_the_noise_overlay_holds_a_bounce_half_a_hertz_off_its_harmonic():
