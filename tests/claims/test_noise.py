@@ -69,9 +69,10 @@ def total_variation_ratio(traces, clean_traces):
 def test_two_tenths_percent_noise_on_omega_and_v_with_the_harmonic_and_lower_gains():
     """0.2 % white on omega and v (issue 13's hardest row; targets RMS <= 0.002, at the limit
     <= 2 %, torque TV <= 3x the clean run): config/noise/ep07_theorem3.yaml measured 0.0008, 0.0 %,
-    2.86x = 3.48 MN m over a clean 1.22 (docs/tuning.md, "The oscillation's drift under the
-    innovation boost"), bounds 0.0016, 1 %, 3.3x and 4.2 MN m; the same file with the oscillation's
-    drift of before (300 N/sqrt(s), not boosted) 4.2x (checked below); the previous file (Gamma(c_mu)
+    2.73x = 3.36 MN m over a clean 1.23 (seeds 0-3 2.51-2.82x; docs/tuning.md, "The innovation gate
+    and the seeds"; before the gate change 2.86x = 3.48 MN m over 1.22), bounds 0.0016, 1 %, 3.3x and
+    4.2 MN m; the same file with the oscillation's drift of before (300 N/sqrt(s), not boosted) 4.0x
+    (checked below); the previous file (Gamma(c_mu)
     4, the play, drift 300) 0.0011, 0.0 %, 5.1x = 6.9 MN m over 1.35; before the play (Gamma(c_mu)
     6.33, no play) 0.0012, 0.07 %, 7.2x = 15.2 MN m, and these gains without the play 7.1x (checked
     below). The overlay of the
@@ -94,7 +95,7 @@ def test_two_tenths_percent_noise_on_omega_and_v_with_the_harmonic_and_lower_gai
     assert saturated_fraction(traces) <= 0.01
     assert total_variation_ratio(traces, clean_traces) <= 3.3
     assert np.sum(np.abs(np.diff(traces["torque_command_nm"]))) <= 4.2e6
-    # the oscillation's drift of before (300 N/sqrt(s), fixed): 4.2x measured
+    # the oscillation's drift of before (300 N/sqrt(s), fixed): 4.0x measured
     fixed_osc = {**tuned, "estimator.oscillation_drift_n": 300.0, "estimator.oscillation_boost_power": 0.0}
     fixed_traces, _, _ = run_case("theorem3", scenario, controller=fixed_osc)
     fixed_clean, _, _ = run_case("theorem3", controller=fixed_osc)
@@ -104,7 +105,7 @@ def test_two_tenths_percent_noise_on_omega_and_v_with_the_harmonic_and_lower_gai
     no_play = {**tuned, "limits.command_play_nm": 0.0}
     no_play_traces, _, _ = run_case("theorem3", scenario, controller=no_play)
     no_play_clean, _, _ = run_case("theorem3", controller=no_play)
-    assert total_variation_ratio(no_play_traces, no_play_clean) > 6.0  # 7.1 measured
+    assert total_variation_ratio(no_play_traces, no_play_clean) > 6.0  # 6.9 measured
     # the play's width follows the noise: the clean run keeps its command (TV within 0.6 %)
     assert abs(total_variation_ratio(clean_traces, no_play_clean) - 1.0) < 0.05
     late = traces["t_s"] >= 2.0
@@ -119,15 +120,21 @@ def test_the_start_boost_keeps_the_clean_bound_and_the_innovation_boost_follows_
     the slip from 0.05 to 0.1 and F moves by ~12 kN): without estimator.start_boost the clean run
     is lost (RMS 0.23 measured; 0.00029 with it). After a rail change (mu_max 0.34 -> 0.20
     at 2 s, the paper law loses the slip either way) the innovation-driven boost lets the filter
-    follow the force: the command at the limit on 17 % of the steps after 0.5 s, 48 % with
-    estimator.innovation_window_s = 0 (measured)."""
+    follow the force when the innovation gate is narrow (estimator.gate_sigma 6, the overlay's
+    before): the command at the limit on 24.6 % of the steps after 0.5 s, 47.4 % with
+    estimator.innovation_window_s = 0. With the overlay's gate of 25 std the filter takes the
+    drop's readings either way (25.4 % with the boost, 26.6 % without; measured). The current
+    file without the start boost: clean RMS 0.0014 (0.00019 with it)."""
     tuned = noise_tuned("theorem3")
     _, no_start, _ = run_case("theorem3", controller={**tuned, "estimator.start_boost": 1.0})
     assert no_start.rms_slip_error > 0.00055
     drop = "adhesion_loss/drop_020_kept.yaml"
     traces, _, _ = run_case("theorem3", drop, controller=tuned)
-    fixed, _, _ = run_case("theorem3", drop, controller={**tuned, "estimator.innovation_window_s": 0.0})
-    assert saturated_fraction(traces) < 0.3 and saturated_fraction(fixed) > 0.35
+    assert saturated_fraction(traces) < 0.3
+    narrow = {**tuned, "estimator.gate_sigma": 6.0}
+    boosted, _, _ = run_case("theorem3", drop, controller=narrow)
+    fixed, _, _ = run_case("theorem3", drop, controller={**narrow, "estimator.innovation_window_s": 0.0})
+    assert saturated_fraction(boosted) < 0.3 and saturated_fraction(fixed) > 0.35
 
 
 def test_the_noise_tuned_gains_brake_from_6_m_s_only_with_the_speed_scheduled_k():
@@ -184,14 +191,27 @@ def test_theorem6_overlay_holds_three_percent_velocity_noise_on_another_seed():
 
 def test_the_noise_overlay_holds_a_bounce_half_a_hertz_off_its_harmonic():
     """The overlays' 2 Hz (harmonic and filter) on a plant whose N(t) oscillates at 1.5 Hz, 0.2 %
-    noise: not lost (RMS 0.0055, max |s| 0.113 measured). The innovation boost of the oscillation's
-    drift (estimator.oscillation_boost_power 2) is what holds it with the small drift (50 N/sqrt(s))
-    and Gamma(c_mu) 2: without it the slip is lost (max |s| 1.7, RMS 0.36 measured); with the
-    drift fixed at 300, Gamma(c_mu) 2 or 3 lost it too (RMS 0.22 / 0.08, the previous file)."""
+    noise: not lost (RMS 0.0058, max |s| 0.113 measured). The innovation boost of the oscillation's
+    drift (estimator.oscillation_boost_power 2) halves its error with the small drift (50 N/sqrt(s)):
+    without it RMS 0.0122, max error 0.039 (measured); with the gate of before (estimator.gate_sigma
+    6) the slip is lost without it (max |s| 2.8; the file before the gate change 1.7); with the
+    drift fixed at 300, Gamma(c_mu) 2 or 3 lost it too (RMS 0.22 / 0.08, an earlier file)."""
     tuned = noise_tuned("theorem3")
     bounce = {"plant.normal_force_frequency_hz": 1.5}
     traces, m, _ = run_case("theorem3", "suite/noise/white_both_0p2.yaml", controller=tuned, scenario_overrides=bounce)
     assert np.max(np.abs(traces["slip"][traces["t_s"] >= 0.5])) < 0.2 and m.rms_slip_error < 0.01
-    fixed, _, _ = run_case("theorem3", "suite/noise/white_both_0p2.yaml",
-                           controller={**tuned, "estimator.oscillation_boost_power": 0.0}, scenario_overrides=bounce)
-    assert np.max(np.abs(fixed["slip"][fixed["t_s"] >= 0.5])) > 0.5
+    _, fixed_m, _ = run_case("theorem3", "suite/noise/white_both_0p2.yaml",
+                             controller={**tuned, "estimator.oscillation_boost_power": 0.0}, scenario_overrides=bounce)
+    assert fixed_m.rms_slip_error > 0.01
+
+
+def test_theorem3_overlay_holds_three_percent_velocity_noise_on_seed_3():
+    """The 3 % white-v row (target: not lost, utilisation >= 95 %) with sensor-noise seed 3:
+    config/noise/ep07_theorem3.yaml measured 99.75 %; with the gate of before (estimator.gate_sigma 6)
+    58.4 % (the file before the gate change: 60.1 %). docs/tuning.md, "The innovation gate and the seeds"."""
+    tuned = noise_tuned("theorem3")
+    _, m, _ = run_case("theorem3", "suite/noise/white_v_3.yaml", controller=tuned, scenario_overrides={"seed": 3})
+    assert m.adhesion_utilisation >= 0.97
+    _, gated, _ = run_case("theorem3", "suite/noise/white_v_3.yaml", controller={**tuned, "estimator.gate_sigma": 6.0},
+                           scenario_overrides={"seed": 3})
+    assert gated.adhesion_utilisation < 0.9
