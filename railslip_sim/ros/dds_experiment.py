@@ -17,6 +17,7 @@ The processes get their own ROS domain (``--domain-id``, default ``ROS_DOMAIN_ID
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
 import random
 import signal
@@ -67,12 +68,13 @@ class Monitor:
         from diagnostic_msgs.msg import DiagnosticArray
         from geometry_msgs.msg import Vector3Stamped
         from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+        from rclpy.signals import SignalHandlerOptions
         from sensor_msgs.msg import JointState
 
         from railslip_msgs_py.contract import messages as C
 
         self.rclpy = rclpy
-        rclpy.init()
+        rclpy.init(signal_handler_options=SignalHandlerOptions.NO)  # main() owns SIGINT/SIGTERM
         self.node = rclpy.create_node("railslip_monitor")
         self.assembler = TraceAssembler()
         self.latest_ns = 0
@@ -226,6 +228,24 @@ def run_ros(scenario_path: Path, controller_path: Path, run_dir: Path, mode: str
     return traces, run_metrics(traces, transient_s)
 
 
+@contextlib.contextmanager
+def stop_signals_interrupt():
+    """SIGINT and SIGTERM raise KeyboardInterrupt in this (the main) thread while the block runs, so a
+    main job stops its nodes (each leaves with 0 N m) and says so; the previous handlers come back
+    after. Both are set here, not left to whatever handler the process has at C level: rclpy's, if
+    a node was made in this process before, may hand SIGINT on from another thread, and a wait in
+    this thread then runs on (seen once in the test process: a 5 s sleep not interrupted)."""
+    def on_signal(signum, frame):
+        raise KeyboardInterrupt
+
+    previous = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield
+    finally:
+        for s, handler in previous.items():
+            signal.signal(s, handler)
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--scenario", type=Path, default=config_dir() / "ep07_sec3.yaml")
@@ -246,13 +266,10 @@ def main(argv: list[str] | None = None) -> int:
     run_dir = new_run_dir(args.out, f"{values['law']}_ros")
     started = time.perf_counter()
 
-    def on_sigterm(signum, frame):  # as Ctrl-C: stop the nodes (each leaves with 0 N m), say so
-        raise KeyboardInterrupt
-
-    previous = signal.signal(signal.SIGTERM, on_sigterm)
     try:
-        traces, metrics = run_ros(args.scenario, args.controller, run_dir, args.mode, args.domain_id,
-                                  progress=_progress_bar, inputs=args.inputs)
+        with stop_signals_interrupt():
+            traces, metrics = run_ros(args.scenario, args.controller, run_dir, args.mode, args.domain_id,
+                                      progress=_progress_bar, inputs=args.inputs)
     except KeyboardInterrupt:
         # before: SIGINT gave a traceback, SIGTERM "error: failed to create timer: the given context is not valid"
         print(f"\ninterrupted: the nodes were stopped; the run is incomplete (its logs and bag so far in {run_dir})",
@@ -261,8 +278,6 @@ def main(argv: list[str] | None = None) -> int:
     except (RuntimeError, ValueError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 1
-    finally:
-        signal.signal(signal.SIGTERM, previous)
     wall = time.perf_counter() - started
     save_run(run_dir, traces, metrics, args.scenario, [args.controller], f"{values['law']} over DDS ({args.mode})",
              plots=not args.no_plots)

@@ -37,7 +37,7 @@ from railslip_control.paths import config_dir
 from railslip_control.runtime.parameters import load_params_file
 from railslip_control.supervision.vehicle import VEHICLE_CONTROLS
 from railslip_msgs_py.contract.names import TORQUE_COMMAND
-from railslip_sim.ros.dds_experiment import default_domain_id, isolated_env, node_command, stop
+from railslip_sim.ros.dds_experiment import default_domain_id, isolated_env, node_command, stop, stop_signals_interrupt
 from railslip_sim.scenarios.loader import load_scenario
 
 LAYOUTS = ("n_axle", "per_axle")
@@ -68,14 +68,15 @@ class FourAxleMonitor:
 
     def __init__(self, joints: tuple[str, ...]) -> None:
         import rclpy
-        from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
         from diagnostic_msgs.msg import DiagnosticArray
+        from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+        from rclpy.signals import SignalHandlerOptions
         from sensor_msgs.msg import JointState
 
         from railslip_msgs_py.contract import messages as C
 
         self.rclpy, self.joints = rclpy, joints
-        rclpy.init()
+        rclpy.init(signal_handler_options=SignalHandlerOptions.NO)  # the job's own handling of Ctrl-C
         self.node = rclpy.create_node("railslip_four_axle_monitor")
         self.truth: dict[int, dict[str, float]] = {}
         self.commands: dict[int, dict[str, float]] = {}
@@ -246,8 +247,12 @@ def main(argv: list[str] | None = None) -> int:
     label = args.layout if args.vehicle == "plain" else f"{args.layout}_{args.vehicle}"
     run_dir = Path(args.out) / f"{time.strftime('%Y%m%d_%H%M%S')}_four_axle_{name}_{label}"
     try:
-        traces, figs, wall = run_four_axle_ros(Path(args.scenario), Path(args.controller), run_dir, args.layout,
-                                               args.domain_id, vehicle=args.vehicle)
+        with stop_signals_interrupt():
+            traces, figs, wall = run_four_axle_ros(Path(args.scenario), Path(args.controller), run_dir, args.layout,
+                                                   args.domain_id, vehicle=args.vehicle)
+    except KeyboardInterrupt:
+        print(f"\ninterrupted: the nodes were stopped; the run is incomplete (its logs in {run_dir})", file=sys.stderr)
+        return 130
     except (RuntimeError, ValueError) as exc:
         print(f"closed_loop_four_axle: {exc}", file=sys.stderr)
         return 1

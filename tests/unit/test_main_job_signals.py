@@ -11,24 +11,41 @@ import time
 
 import pytest
 
-from railslip_sim.ros import dds_experiment
+from railslip_sim.ros import dds_experiment, four_axle_experiment
 
 
+JOBS = {"closed_loop": (dds_experiment, "run_ros", ["--no-plots"]),
+        "closed_loop_four_axle": (four_axle_experiment, "run_four_axle_ros", [])}
+
+
+@pytest.mark.parametrize("job", sorted(JOBS))
 @pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGINT])
-def test_a_signal_mid_run_stops_the_job_with_a_message_and_exit_130(tmp_path, monkeypatch, capsys, signum):
+def test_a_signal_mid_run_stops_the_job_with_a_message_and_exit_130(tmp_path, monkeypatch, capsys, signum, job):
+    """Also when the process had another handler for the signal before (a library's that does not
+    raise, as rclpy's C-level one may hand SIGINT on from another thread while this thread waits):
+    the job sets its own for the run and puts the previous ones back."""
+    module, run_name, extra = JOBS[job]
     stopped = []
 
-    def run_ros(*args, **kwargs):  # stands for the run: the signal arrives while it waits on the nodes
+    def run(*args, **kwargs):  # stands for the run: the signal arrives while it waits on the nodes
         try:
             os.kill(os.getpid(), signum)
             time.sleep(5.0)  # the handler interrupts this at once
             raise AssertionError("the signal did not stop the run")
         finally:
-            stopped.append(True)  # run_ros's finally stops the node processes
+            stopped.append(True)  # the run's finally stops the node processes
 
-    monkeypatch.setattr(dds_experiment, "run_ros", run_ros)
-    before = signal.getsignal(signal.SIGTERM)
-    assert dds_experiment.main(["--out", str(tmp_path), "--no-plots"]) == 130
-    assert stopped and signal.getsignal(signal.SIGTERM) == before
+    def ignore(number, frame):
+        pass
+
+    monkeypatch.setattr(module, run_name, run)
+    before = {s: signal.signal(s, ignore) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        assert module.main(["--out", str(tmp_path), *extra]) == 130
+        assert stopped
+        assert signal.getsignal(signal.SIGINT) is ignore and signal.getsignal(signal.SIGTERM) is ignore
+    finally:
+        for s, handler in before.items():
+            signal.signal(s, handler)
     err = capsys.readouterr().err
     assert "interrupted" in err and "incomplete" in err and str(tmp_path) in err
