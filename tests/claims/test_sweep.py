@@ -63,10 +63,13 @@ def dask_cluster(tmp_path):
                               cwd=tmp_path)]
     try:
         deadline = time.monotonic() + 60
-        while not info.exists() and time.monotonic() < deadline:
-            time.sleep(0.2)
-        assert info.exists(), (tmp_path / "scheduler.log").read_text()
-        address = json.loads(info.read_text())["address"]
+        address = None
+        while address is None and time.monotonic() < deadline:
+            try:  # the scheduler creates the file before it writes it (read empty once, in a fresh-clone CI run)
+                address = json.loads(info.read_text())["address"]
+            except (OSError, ValueError, KeyError):
+                time.sleep(0.2)
+        assert address, (tmp_path / "scheduler.log").read_text()
         for k in (1, 2):
             procs.append(subprocess.Popen([DASK, "worker", address, "--nthreads", "1", "--nworkers", "1",
                                            "--no-dashboard", "--no-nanny", "--name", f"w{k}", "--host", "127.0.0.1"],
