@@ -6,10 +6,18 @@ bound: the exact-model oracle before the drop, from the first period after the r
 (causal cut) -T_max until t_switch, +T_max until the slip is back at the new peak, then the
 oracle at the peak, with t_switch searched on a grid (it knows the drop; not realisable).
 
-    PYTHONPATH=. .venv/bin/python tests/bench/bench_drop_windows.py [--rows theorem3_cfb,exact_model_oracle]
-        [--landing] [--grid 2.66:2.85:0.0025]
+With ``--optimal`` the hindsight-optimal reference (:mod:`railslip_sim.evaluation.hindsight`): the
+command sequence that maximises the run's utilisation, by L-BFGS-B over a piecewise-constant command
+(20 -> 10 -> 5 -> 2 -> 1 ms blocks) from the law's, the oracle's and the landing bound's commands,
+in two windows: from 2.4 s to the end (full hindsight: it may act before the drop) and from the
+first sample that shows the rail change (2.502 s; before it the start's own commands: a controller
+that cannot see the drop coming). ``--plot DIR`` draws the optimum beside the law (png).
 
-Deterministic (seeded sensors, ideal references): the figures repeat exactly.
+    PYTHONPATH=. .venv/bin/python tests/bench/bench_drop_windows.py [--rows theorem3_cfb,exact_model_oracle]
+        [--landing] [--grid 2.66:2.85:0.0025] [--optimal [--windows 2.4,2.502] [--drops ...] [--plot DIR]
+        [--json out.json] [--max-iter 300]]
+
+Deterministic (seeded sensors, ideal references): the figures repeat exactly (the optimiser too).
 """
 
 from __future__ import annotations
@@ -91,6 +99,67 @@ def run_landing(drop: str, t_switch_s: float, duration_s: float | None = None):
     return run_closed_loop(plant, bound, scenario, estimator=make_estimator(values), supervisor=A._OracleReference(plant))
 
 
+LANDING_SWITCH_S = {"drop_020_kept": 2.66, "drop_020_moved": 2.685, "drop_012_kept": 2.6925,
+                    "drop_012_moved": 2.705}  # the --landing grid's best (docs/adhesion_loss.md)
+
+
+def run_optimal(drop: str, windows, max_iter: int, plot_dir: str | None, out: list) -> None:
+    from railslip_sim.evaluation import hindsight as H
+
+    path = config_dir() / "adhesion_loss" / f"{drop}.yaml"
+    cfg = load_scenario(path)
+    law_traces, _ = A.run_row("theorem3_cfb", path, config_dir())
+    starts = {"theorem3_cfb": law_traces["torque_command_nm"],
+              "exact_model_oracle": A.run_row("exact_model_oracle", path, config_dir())[0]["torque_command_nm"],
+              f"landing bound {LANDING_SWITCH_S[drop]}": run_landing(drop, LANDING_SWITCH_S[drop])["torque_command_nm"]}
+    problem = H.HindsightProblem.from_scenario(cfg)
+    for t_a in windows:
+        res = H.optimise(problem, starts, window_s=(t_a, None), max_iter=max_iter)
+        scored = problem.score(res.commands_nm, cfg)
+        print(line(f"hindsight optimum from {t_a} s", drop, scored["traces"]), flush=True)
+        print("    starts: " + ", ".join(f"{k} {v * 100:.3f} %" for k, v in res.start_utilisations.items())
+              + f"; optimum {res.utilisation * 100:.3f} % (runner {scored['utilisation_run'] * 100:.3f} %)")
+        for lv in res.levels:
+            print(f"    {lv.start}: {lv.block} ms blocks {lv.utilisation * 100:.3f} %, {lv.iterations} it, "
+                  f"{lv.evaluations} ev, |pg| {lv.projected_gradient:.3g}, {lv.message}")
+        out.append({"drop": drop, "window_from_s": t_a, "utilisation_run": scored["utilisation_run"],
+                    "utilisation_drop_second": scored["utilisation_drop_second"],
+                    "window_losses": window_losses(scored["traces"]), "starts": res.start_utilisations,
+                    "levels": [lv.__dict__ for lv in res.levels]})
+        if plot_dir:
+            plot_optimal(plot_dir, drop, t_a, scored["traces"], law_traces, cfg)
+
+
+def plot_optimal(plot_dir: str, drop: str, t_a: float, opt, law, cfg) -> None:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    Path(plot_dir).mkdir(parents=True, exist_ok=True)
+    fig, ax = plt.subplots(4, 1, figsize=(9, 10), sharex=True)
+    for tr, name, style in ((law, "theorem3_cfb", "C0"), (opt, f"hindsight optimum (from {t_a} s)", "C3")):
+        t = tr["t_s"]
+        m = (t >= 2.4) & (t < 3.9)
+        ax[0].plot(t[m], tr["torque_command_nm"][m] / 1e3, style, label=name)
+        ax[1].plot(t[m], tr["torque_nm"][m] / 1e3, style, label=name)
+        ax[2].plot(t[m], tr["slip"][m], style, label=name)
+        ax[3].plot(t[m], tr["adhesion_force_n"][m] / tr["normal_force_n"][m], style, label=f"mu used, {name}")
+    t = law["t_s"]
+    m = (t >= 2.4) & (t < 3.9)
+    ax[3].plot(t[m], law["available_force_n"][m] / law["normal_force_n"][m], "k--", label="mu_max")
+    for a, lab in zip(ax, ("command T_z [kN m]", "torque T_N [kN m]", "slip", "mu")):
+        a.set_ylabel(lab)
+        a.grid(True)
+    ax[2].set_ylim(-0.05, 1.4)
+    ax[0].legend(loc="best", fontsize=8)
+    ax[3].legend(loc="best", fontsize=8)
+    ax[3].set_xlabel("t [s]")
+    fig.suptitle(f"{drop}: the hindsight-optimal command beside the law")
+    fig.tight_layout()
+    fig.savefig(Path(plot_dir) / f"optimal_{drop}_{t_a}.png", dpi=90)
+    plt.close(fig)
+
+
 def line(name: str, drop: str, traces) -> str:
     losses = " | ".join(f"{x:.2f}" for x in window_losses(traces))
     return (f"| {drop} | {name} | {A.window_utilisation(traces, 0.5) * 100:.2f} % | "
@@ -102,10 +171,17 @@ def main(argv=None) -> int:
     ap.add_argument("--rows", default="theorem3_cfb,theorem6_cfb,exact_model_oracle,causal_bang_bang_bound")
     ap.add_argument("--landing", action="store_true")
     ap.add_argument("--grid", default="2.66:2.85:0.0025", help="t_switch grid start:stop:step [s]")
+    ap.add_argument("--optimal", action="store_true", help="the hindsight-optimal reference (slow: minutes a drop)")
+    ap.add_argument("--windows", default="2.4,2.502", help="--optimal: the windows' start times [s]")
+    ap.add_argument("--drops", default=",".join(DROPS))
+    ap.add_argument("--max-iter", type=int, default=300, help="--optimal: L-BFGS-B iterations per level")
+    ap.add_argument("--plot", metavar="DIR", help="--optimal: png of the optimum beside the law into DIR")
+    ap.add_argument("--json", help="--optimal: the figures and convergence records into this file")
     args = ap.parse_args(argv)
+    found: list = []
     heads = " | ".join(f"{a}-{b}" for a, b in zip(EDGES, EDGES[1:]))
     print(f"| drop | row | whole run | drop second | loss [points] {heads} |\n|---|---|---|---|" + "---|" * (len(EDGES) - 1))
-    for drop in DROPS:
+    for drop in [d for d in args.drops.split(",") if d]:
         for name in [r for r in args.rows.split(",") if r]:
             traces, _ = A.run_row(name, config_dir() / "adhesion_loss" / f"{drop}.yaml", config_dir())
             print(line(name, drop, traces), flush=True)
@@ -120,6 +196,12 @@ def main(argv=None) -> int:
 
             best = min(grid, key=drop_second_loss)
             print(line(f"landing bound, t_switch {best:.4f} s", drop, run_landing(drop, float(best))), flush=True)
+        if args.optimal:
+            run_optimal(drop, [float(x) for x in args.windows.split(",")], args.max_iter, args.plot, found)
+    if args.json:
+        import json
+
+        Path(args.json).write_text(json.dumps(found, indent=1))
     return 0
 
 

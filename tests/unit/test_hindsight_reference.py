@@ -1,0 +1,105 @@
+# SPDX-License-Identifier: Apache-2.0
+"""The hindsight-optimal reference (railslip_sim/evaluation/hindsight.py): it scores a command
+sequence as the runner and the suite do, its gradient is the discrete plant's, its optimum is never
+below a start, and on a constant rail it finds the known answer (hold the peak s_max)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from railslip_sim.evaluation import hindsight as H
+from railslip_sim.evaluation.adhesion_loss import _ExactModelOracle, _OracleReference, window_utilisation
+from railslip_sim.plants.ep07_bogie import EP07Bogie, EP07BogieParams
+from railslip_sim.scenarios.runner import Scenario, run_closed_loop
+
+pytest.importorskip("numba")
+
+T_MAX = 80_000.0
+
+
+class _Cfg:  # what HindsightProblem.score reads of a loaded scenario
+    def __init__(self, params, scenario):
+        self.plant, self.scenario, self._params = params, scenario, params
+
+    def make_plant(self):
+        plant = EP07Bogie(self._params)
+        plant.reset(self.scenario.v0_m_s, self.scenario.s0)
+        return plant
+
+
+def _case(duration_s=1.2, **kw):
+    params = EP07BogieParams(**kw)
+    return _Cfg(params, Scenario(duration_s=duration_s, v0_m_s=10.0, s0=0.05))
+
+
+def _oracle_commands(cfg):
+    plant = cfg.make_plant()
+    from railslip_control.runtime.parameters import load_params_file, make_law, make_estimator
+    from railslip_control.paths import config_dir
+
+    values = load_params_file(config_dir() / "ep07_theorem3_cfb.yaml")
+    law = make_law(values)
+    traces = run_closed_loop(plant, _ExactModelOracle(plant, law.model, T_MAX), cfg.scenario,
+                             estimator=make_estimator(values), supervisor=_OracleReference(plant))
+    return traces
+
+
+def test_the_problem_scores_a_command_sequence_as_the_runner_and_the_suite_do():
+    from railslip_sim.plants.ep07_bogie import RailChange
+    from railslip_control.models.adhesion import AdhesionCurve59
+
+    cfg = _case(duration_s=1.0, rail_changes=(RailChange(0.6, AdhesionCurve59(0.15, 0.06)),))
+    rng = np.random.default_rng(3)
+    u = np.clip(35_000.0 + np.cumsum(rng.normal(0.0, 2_000.0, 1000)), -T_MAX, T_MAX)
+    problem = H.HindsightProblem(cfg.make_plant(), 1000, 1e-3, T_MAX)
+    scored = problem.score(u, cfg)
+    assert problem.utilisation(u) == pytest.approx(scored["utilisation_run"], abs=1e-12)
+    assert scored["utilisation_run"] == window_utilisation(scored["traces"], 0.5)
+    with pytest.raises(ValueError):
+        problem.utilisation(u[:-1])
+
+
+def test_the_gradient_is_the_discrete_plants():
+    from railslip_sim.plants.ep07_bogie import RailChange
+    from railslip_control.models.adhesion import AdhesionCurve59
+
+    cfg = _case(duration_s=1.0, rail_changes=(RailChange(0.55, AdhesionCurve59(0.2, 0.06)),))
+    problem = H.HindsightProblem(cfg.make_plant(), 1000, 1e-3, T_MAX)
+    u = np.full(1000, 45_000.0)  # spins the wheel on the wet rail: the falling side, far from linear
+    adjoint, fd = H.check_gradient(problem, u, [300, 520, 560, 700, 990], k0=200, step_nm=0.05)
+    np.testing.assert_allclose(adjoint, fd, rtol=2e-3, atol=1e-12)
+    assert np.all(np.abs(adjoint) > 0)
+
+
+def test_on_a_constant_rail_the_optimum_holds_the_peak_and_beats_every_start():
+    cfg = _case(duration_s=1.2)
+    problem = H.HindsightProblem(cfg.make_plant(), 1200, 1e-3, T_MAX)
+    oracle = np.asarray(_oracle_commands(cfg)["torque_command_nm"])
+    constant = np.full(1200, cfg.make_plant().x[2])  # the start's equilibrium torque: slip 0.05
+    low = 0.97 * oracle  # 3 % less torque than the peak needs: the wheel settles on the rising side
+    res = H.optimise(problem, {"constant": constant, "below the peak": low}, window_s=(0.0, None), blocks=(20, 5),
+                     max_iter=150)
+    print(res.levels, res.start_utilisations)
+    assert res.start_utilisations["constant"] < 0.85  # slip 0.05 on a curve peaking at 0.096: ~82 %
+    assert res.start_utilisations["below the peak"] < 0.99
+    assert res.utilisation >= max(res.start_utilisations.values())
+    assert res.utilisation == pytest.approx(problem.utilisation(res.commands_nm), abs=1e-12)
+    assert np.all(np.abs(res.commands_nm) <= T_MAX)
+    traces = problem.score(res.commands_nm, cfg)["traces"]
+    t, s = traces["t_s"], traces["slip"]
+    assert res.utilisation > 0.9999
+    assert np.max(np.abs(s[t >= 0.5] - 0.096)) < 0.01  # the known answer: the peak, held
+
+
+def test_the_reference_refuses_what_it_does_not_model():
+    from railslip_sim.plants.ep07_bogie import POLACH_TYPE
+
+    cfg = _case(speed_dependence=POLACH_TYPE)
+    with pytest.raises(ValueError, match="speed_dependence"):
+        H.HindsightProblem(cfg.make_plant(), 100, 1e-3, T_MAX)
+
+
+def test_the_playback_holds_its_last_command():
+    law = H.CommandPlayback([1.0, 2.0], model=None)
+    assert [law.step(0, 1, 0, 0.1, 1e-3) for _ in range(3)] == [1.0, 2.0, 2.0]
