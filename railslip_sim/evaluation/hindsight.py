@@ -261,10 +261,10 @@ class HindsightProblem:
 
     def __post_init__(self) -> None:
         from railslip_control.models.adhesion import AdhesionCurve59
-        from railslip_sim.plants.ep07_bogie import EP07Bogie, NO_SPEED_DEPENDENCE
+        from railslip_sim.plants.ep07_bogie import NO_SPEED_DEPENDENCE
 
         p = self.plant.params
-        if not isinstance(self.plant, EP07Bogie) or p.speed_dependence != NO_SPEED_DEPENDENCE:
+        if getattr(p, "speed_dependence", None) != NO_SPEED_DEPENDENCE or not callable(getattr(p, "curve_at", None)):
             raise ValueError("HindsightProblem: needs the EP07 plant with speed_dependence none "
                              "(then the available force does not depend on the commands)")
         if numba is None:
