@@ -895,45 +895,124 @@ def _b_table(values, dx, x, last):
     return y if x >= 0.0 else -y
 
 
-@_njit_vec
-def _b_tables(W, V, fv, rv, fdx, rdx, TF, FF):
-    """The friction and resistance tables of every case."""
-    fl, rl = fv.shape[0] - 2, rv.shape[0] - 2
-    for c in range(W.shape[0]):
-        TF[c] = _b_table(fv, fdx, W[c], fl)
-        FF[c] = _b_table(rv, rdx, V[c], rl)
+# the index _b_table reads for |x| / dx = pos (pos in [LO, HI)) with that segment's values[i] (Y0) and
+# values[i + 1] - values[i] (DY): rows 0-3 the friction table's, rows 4-7 the resistance table's (TC)
+_SEG_TOP = 2.0**62  # below it int(pos) is exact, so every pos in [last, _SEG_TOP) clamps to ``last``
+
+
+@_njit_vec_inline
+def _b_seat(values, dx, x, last, TC, row, c):
+    """Case c's segment of ``values`` at x into TC[row:row + 4, c] (what _b_table reads there); a position
+    _b_table would not clamp to a segment (negative, NaN, beyond _SEG_TOP) matches no pos."""
+    pos = abs(x) / dx
+    if pos >= 0.0 and pos < _SEG_TOP:
+        i = int(pos)
+        if i > last:
+            i = last
+        y0 = values[i]
+        TC[row, c] = float(i)
+        TC[row + 1, c] = float(i + 1) if i < last else _SEG_TOP
+        TC[row + 2, c] = y0
+        TC[row + 3, c] = values[i + 1] - y0
+    else:
+        TC[row, c] = math.inf
+        TC[row + 1, c] = -math.inf
+
+
+@_njit_vec_inline
+def _b_rhs(w, v, t_n, u, normal, r, j, m, lag, gain, mu_max, smax, ck, sreg, t_f, f_f, ck_on):
+    """_ep07_rhs_s (kappa = 2: _mu59 written out), the tables' values t_f (friction at w) and f_f
+    (resistance at v) given; branches as selects, the same operations in the same order. ``ck_on`` False
+    (a literal: no case of the batch has the Curtius-Kniffler factor) skips its two divisions, which a
+    select computes for every case otherwise (measured: 0.25 -> 0.20 us a case and period)."""
+    den = v if abs(v) >= sreg else math.copysign(sreg, v)
+    s = (w * r - v) / den
+    if ck_on:
+        factor = (7.5 / (3.6 * abs(v) + 44.0) + 0.161) / _CK_AT_REST if ck != 0.0 else 1.0
+    else:
+        factor = 1.0
+    a = abs(s)
+    mu = 2.0 * mu_max * smax * a / (smax * smax + a * a)
+    mu = mu if s >= 0.0 else -mu
+    f_a = mu * factor * normal
+    return (t_n - r * f_a - t_f) / j, (f_a - f_f) / m, (gain * u - t_n) / lag if lag > 0.0 else 0.0, v
+
+
+@_njit_vec_inline
+def _b_seated(TC, c, w, v, fdx, rdx):
+    """_table's friction (at w) and resistance (at v) values read through case c's seated segments (TC,
+    _b_seat): y0 + (values[i + 1] - y0) * (pos - i) and the sign, as _b_table computes them, and whether
+    both positions lie in their segments (otherwise the values are not _b_table's)."""
+    pw, pv = abs(w) / fdx, abs(v) / rdx
+    yw = TC[2, c] + TC[3, c] * (pw - TC[0, c])
+    yv = TC[6, c] + TC[7, c] * (pv - TC[4, c])
+    inside = (pw >= TC[0, c]) & (pw < TC[1, c]) & (pv >= TC[4, c]) & (pv < TC[5, c])
+    return yw if w >= 0.0 else -yw, yv if v >= 0.0 else -yv, inside
+
+
+@_njit_vec_inline
+def _b_looked_up(fv, rv, fdx, rdx, fl, rl, w, v):
+    """_table's friction (at w) and resistance (at v) values, looked up."""
+    return _b_table(fv, fdx, w, fl), _b_table(rv, rdx, v, rl), True
+
+
+@_njit_vec_inline
+def _b_sub_step(X, U, P, TC, c, h, n_t, n_h, n_e, seated, ck_on, fv, rv, fdx, rdx, fl, rl):
+    """One RK4 sub-step of case c (ep07_rk4_into's loop body, operation for operation): the new state, and
+    whether every look-up went through a seated segment (seated) or was looked up (not seated)."""
+    r, j, m, lag, gain, mu_max, smax, ck, sreg = P[E_R, c], P[E_J, c], P[E_M, c], P[E_LAG, c], P[E_GAIN, c], \
+        P[E_MU, c], P[E_SMAX, c], P[E_CK, c], P[E_SREG, c]
+    w, v, tn, d, u = X[0, c], X[1, c], X[2, c], X[3, c], U[c]
+    t_f, f_f, ok1 = _b_seated(TC, c, w, v, fdx, rdx) if seated else _b_looked_up(fv, rv, fdx, rdx, fl, rl, w, v)
+    a0, a1, a2, a3 = _b_rhs(w, v, tn, u, n_t, r, j, m, lag, gain, mu_max, smax, ck, sreg, t_f, f_f, ck_on)
+    w2, v2 = w + 0.5 * h * a0, v + 0.5 * h * a1
+    t_f, f_f, ok2 = _b_seated(TC, c, w2, v2, fdx, rdx) if seated else _b_looked_up(fv, rv, fdx, rdx, fl, rl, w2, v2)
+    b0, b1, b2, b3 = _b_rhs(w2, v2, tn + 0.5 * h * a2, u, n_h, r, j, m, lag, gain, mu_max, smax, ck, sreg, t_f, f_f, ck_on)
+    w3, v3 = w + 0.5 * h * b0, v + 0.5 * h * b1
+    t_f, f_f, ok3 = _b_seated(TC, c, w3, v3, fdx, rdx) if seated else _b_looked_up(fv, rv, fdx, rdx, fl, rl, w3, v3)
+    c0, c1, c2, c3 = _b_rhs(w3, v3, tn + 0.5 * h * b2, u, n_h, r, j, m, lag, gain, mu_max, smax, ck, sreg, t_f, f_f, ck_on)
+    w4, v4 = w + h * c0, v + h * c1
+    t_f, f_f, ok4 = _b_seated(TC, c, w4, v4, fdx, rdx) if seated else _b_looked_up(fv, rv, fdx, rdx, fl, rl, w4, v4)
+    d0, d1, d2, d3 = _b_rhs(w4, v4, tn + h * c2, u, n_e, r, j, m, lag, gain, mu_max, smax, ck, sreg, t_f, f_f, ck_on)
+    return (w + h / 6.0 * (a0 + 2.0 * b0 + 2.0 * c0 + d0), v + h / 6.0 * (a1 + 2.0 * b1 + 2.0 * c1 + d1),
+            tn + h / 6.0 * (a2 + 2.0 * b2 + 2.0 * c2 + d2), d + h / 6.0 * (a3 + 2.0 * b3 + 2.0 * c3 + d3),
+            ok1 & ok2 & ok3 & ok4)
+
+
+@_njit_vec_inline
+def _b_seated_sub_steps(X, U, P, TC, MISS, h, NT, NH, NE, fv, rv, fdx, rdx, fl, rl, ck_on):
+    """One sub-step of every case through the seated segments, in one loop over the cases (vectorised); a
+    case whose look-ups left a segment keeps its state and is marked in MISS. Returns how many were."""
+    misses = 0
+    for c in range(X.shape[1]):
+        w, v, tn, d, ok = _b_sub_step(X, U, P, TC, c, h, NT[c], NH[c], NE[c], True, ck_on, fv, rv, fdx, rdx, fl, rl)
+        X[0, c] = w if ok else X[0, c]
+        X[1, c] = v if ok else X[1, c]
+        X[2, c] = tn if ok else X[2, c]
+        X[3, c] = d if ok else X[3, c]
+        m = 0 if ok else 1
+        MISS[c] = m
+        misses += m
+    return misses
 
 
 @_njit_vec
-def _b_stage(W, V, TN, U, NRM, P, TF, FF, KW, KV, KT, KD):
-    """_ep07_rhs_s of every case (kappa = 2), the tables' values given."""
-    r_, j_, m_, lag_, gain_, mu_, smax_, ck_, sreg_ = P[E_R], P[E_J], P[E_M], P[E_LAG], P[E_GAIN], P[E_MU], \
-        P[E_SMAX], P[E_CK], P[E_SREG]
-    for c in range(W.shape[0]):
-        v = V[c]
-        r = r_[c]
-        smax = smax_[c]
-        sreg = sreg_[c]
-        lag = lag_[c]
-        den = v if abs(v) >= sreg else math.copysign(sreg, v)
-        s = (W[c] * r - v) / den
-        factor = (7.5 / (3.6 * abs(v) + 44.0) + 0.161) / _CK_AT_REST if ck_[c] != 0.0 else 1.0
-        a = abs(s)
-        mu = 2.0 * mu_[c] * smax * a / (smax * smax + a * a)
-        mu = mu if s >= 0.0 else -mu
-        f_a = mu * factor * NRM[c]
-        KW[c] = (TN[c] - r * f_a - TF[c]) / j_[c]
-        KV[c] = (f_a - FF[c]) / m_[c]
-        KT[c] = (gain_[c] * U[c] - TN[c]) / lag if lag > 0.0 else 0.0
-        KD[c] = v
+def _b_rk4(X, U, t_s, h, n_sub, P, fv, rv, uniform, NT, NH, NE, TC, MISS):
+    """ep07_rk4_into for every case (column c of X, command U[c], N(t_s) in NT[c]) from the shared time t_s.
 
-
-@_njit_vec
-def _b_rk4(X, U, t_s, h, n_sub, P, fv, rv, uniform, K, S, TF, FF, NT, NH, NE):
-    """ep07_rk4_into for every case (column c of X, command U[c], N(t_s) in NT[c]) from the shared time t_s."""
+    Each sub-step is one loop over the cases that LLVM vectorises: the table look-ups of its four stages read
+    each case's seated segment (TC, 8 x cases, seated here at the period's start: within a 1 ms period the
+    state rarely crosses a table point), contiguous reads instead of look-ups with a data-dependent index,
+    which do not vectorise (no gather on this CPU). A case whose sub-step left a segment keeps its state in
+    that loop (MISS) and is computed again with the look-ups, then re-seated: the same bits either way."""
     nc = X.shape[1]
     fdx, rdx = P[E_FDX, 0], P[E_RDX, 0]
-    W, V, TN, D = X[0], X[1], X[2], X[3]
+    fl, rl = fv.shape[0] - 2, rv.shape[0] - 2
+    ck_any = False
+    for c in range(nc):
+        ck_any = ck_any or P[E_CK, c] != 0.0
+        _b_seat(fv, fdx, X[0, c], fl, TC, 0, c)
+        _b_seat(rv, rdx, X[1, c], rl, TC, 4, c)
     tt = t_s  # NT holds N(t_s) of every case
     for _s in range(n_sub):
         if uniform:  # one N(t) frequency in the batch: the sine once, the same expression
@@ -946,23 +1025,16 @@ def _b_rk4(X, U, t_s, h, n_sub, P, fv, rv, uniform, K, S, TF, FF, NT, NH, NE):
             for c in range(nc):
                 NH[c] = P[E_N0, c] * (1.0 + P[E_OSC, c] * math.sin(2.0 * math.pi * P[E_FN, c] * (tt + 0.5 * h)))
                 NE[c] = P[E_N0, c] * (1.0 + P[E_OSC, c] * math.sin(2.0 * math.pi * P[E_FN, c] * (tt + h)))
-        _b_tables(W, V, fv, rv, fdx, rdx, TF, FF)
-        _b_stage(W, V, TN, U, NT, P, TF, FF, K[0], K[1], K[2], K[3])
-        for st in range(1, 4):  # k2, k3 at x + h/2 k(i-1) (N at t + h/2), k4 at x + h k3 (N at t + h)
-            f = 0.5 if st < 3 else 1.0  # 1.0 * h is h: the one-case code's x + h c exactly
-            prev = 4 * (st - 1)
+        misses = _b_seated_sub_steps(X, U, P, TC, MISS, h, NT, NH, NE, fv, rv, fdx, rdx, fl, rl, True) if ck_any \
+            else _b_seated_sub_steps(X, U, P, TC, MISS, h, NT, NH, NE, fv, rv, fdx, rdx, fl, rl, False)
+        if misses:
             for c in range(nc):
-                S[0, c] = W[c] + f * h * K[prev, c]
-                S[1, c] = V[c] + f * h * K[prev + 1, c]
-                S[2, c] = TN[c] + f * h * K[prev + 2, c]
-            _b_tables(S[0], S[1], fv, rv, fdx, rdx, TF, FF)
-            _b_stage(S[0], S[1], S[2], U, NH if st < 3 else NE, P, TF, FF, K[4 * st], K[4 * st + 1], K[4 * st + 2],
-                     K[4 * st + 3])
-        for c in range(nc):
-            W[c] = W[c] + h / 6.0 * (K[0, c] + 2.0 * K[4, c] + 2.0 * K[8, c] + K[12, c])
-            V[c] = V[c] + h / 6.0 * (K[1, c] + 2.0 * K[5, c] + 2.0 * K[9, c] + K[13, c])
-            TN[c] = TN[c] + h / 6.0 * (K[2, c] + 2.0 * K[6, c] + 2.0 * K[10, c] + K[14, c])
-            D[c] = D[c] + h / 6.0 * (K[3, c] + 2.0 * K[7, c] + 2.0 * K[11, c] + K[15, c])
+                if MISS[c]:
+                    w, v, tn, d, _ok = _b_sub_step(X, U, P, TC, c, h, NT[c], NH[c], NE[c], False, True, fv, rv,
+                                                   fdx, rdx, fl, rl)
+                    X[0, c], X[1, c], X[2, c], X[3, c] = w, v, tn, d
+                    _b_seat(fv, fdx, w, fl, TC, 0, c)
+                    _b_seat(rv, rdx, v, rl, TC, 4, c)
         tt += h
         for c in range(nc):
             NT[c] = NE[c]
@@ -993,9 +1065,8 @@ def closed_loop_batch(n, blocks, X, TS, CMD, CURVE, P, base, friction, resistanc
     friction, resistance = _untracked(friction), _untracked(resistance)
     work = np.empty(19)
     sample, truth, xc = _untracked(work[:6]), _untracked(work[6:15]), _untracked(work[15:])
-    K = np.empty((16, nc))
-    S = np.empty((3, nc))
-    TF, FF, NT, NH, NE = np.empty(nc), np.empty(nc), np.empty(nc), np.empty(nc), np.empty(nc)
+    NT, NH, NE = np.empty(nc), np.empty(nc), np.empty(nc)
+    TC, MISS = np.empty((8, nc)), np.empty(nc, dtype=np.int64)
     decay = np.empty(nc)
     held = np.empty(nc, dtype=np.int64)  # the curve P[:, c] holds
     active = np.ones(nc, dtype=np.bool_)
@@ -1064,7 +1135,7 @@ def closed_loop_batch(n, blocks, X, TS, CMD, CURVE, P, base, friction, resistanc
                 X[2, c] = pv[E_GAIN] * t_z
         if left == 0:
             break
-        _b_rk4(X, CMD, t, h, n_sub, P, friction, resistance, uniform, K, S, TF, FF, NT, NH, NE)
+        _b_rk4(X, CMD, t, h, n_sub, P, friction, resistance, uniform, NT, NH, NE, TC, MISS)
         t = t + dt
     for c in range(nc):
         if active[c]:

@@ -40,10 +40,8 @@ def run_soa(X, U, h, n_sub, P, fv, rv, periods, dt):
     """The product's batched sub-steps (kernel._b_rk4, what closed_loop_batch calls) for ``periods``
     periods with the command held: N(t) at each period's start as the one-case code computes it."""
     nc = X.shape[1]
-    K = np.empty((16, nc))
-    S = np.empty((3, nc))
-    TF, FF = np.empty(nc), np.empty(nc)
     NT, NH, NE = np.empty(nc), np.empty(nc), np.empty(nc)
+    TC, MISS = np.empty((8, nc)), np.empty(nc, dtype=np.int64)
     uniform = True
     for c in range(nc):
         if P[C.E_FN, c] != P[C.E_FN, 0]:
@@ -52,7 +50,7 @@ def run_soa(X, U, h, n_sub, P, fv, rv, periods, dt):
     for _ in range(periods):
         for c in range(nc):
             NT[c] = P[C.E_N0, c] * (1.0 + P[C.E_OSC, c] * math.sin(2.0 * math.pi * P[C.E_FN, c] * t))
-        kernel._b_rk4(X, U, t, h, n_sub, P, fv, rv, uniform, K, S, TF, FF, NT, NH, NE)
+        kernel._b_rk4(X, U, t, h, n_sub, P, fv, rv, uniform, NT, NH, NE, TC, MISS)
         t = t + dt
 
 
