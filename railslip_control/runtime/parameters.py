@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from dataclasses import fields, replace
 from pathlib import Path
-from typing import Any
+from typing import Any, Collection
 
 from railslip_control.estimation.kalman import (
     ESTIMATOR_TYPES, KALMAN_OSCILLATOR, AxleEstimator, EstimatorSettings, OscillatorAxleEstimator)
@@ -359,10 +359,12 @@ def defaults() -> dict[str, Any]:
     return {spec.name: spec.default for spec in CONTROLLER_PARAMETERS}
 
 
-def validate(values: dict[str, Any]) -> list[str]:
+def validate(values: dict[str, Any], known_valid: Collection[str] = ()) -> list[str]:
     """Reasons why a full or partial set of values is invalid (empty when valid), including the
-    cross-checks the dataclasses make (v_max > v_min, guard torque <= limit)."""
-    reasons = _validate_specs(SPECS, values)
+    cross-checks the dataclasses make (v_max > v_min, guard torque <= limit). ``known_valid``: names
+    whose values in ``values`` passed their own checks already (a sweep case's base file, read through
+    :func:`load_params_file`): only the others are checked one by one; the cross-checks see them all."""
+    reasons = _validate_specs(SPECS, {k: v for k, v in values.items() if k not in known_valid} if known_valid else values)
     if not reasons:
         merged = {**defaults(), **values}
         reasons += hard_limit_reasons(merged)

@@ -52,6 +52,7 @@ import math
 import os
 import shutil
 import sys
+import threading
 import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -224,8 +225,9 @@ def configure(case: SweepCase):
             ctrl[name] = value
         if route in ("scenario", "both"):
             scen[name] = value
-    values = {**_read_once(load_params_file, case.controller_file), **ctrl}
-    reasons = validate(values)
+    base_values = _read_once(load_params_file, case.controller_file)  # checked by load_params_file
+    values = {**base_values, **ctrl}
+    reasons = validate(values, known_valid=base_values.keys() - ctrl.keys())
     if reasons:
         raise ValueError("; ".join(reasons))
     base = _read_once(load_scenario, case.scenario_file)
@@ -233,21 +235,30 @@ def configure(case: SweepCase):
 
 
 _READ: dict = {}
+# what _read_once gave in the task (run_sweep_cases) a thread runs, by thread id (a plain dict: the functions
+# of a sweep started as ``python -m`` are pickled with their module's globals, and a threading.local is not)
+_TASK_READ: dict[int, dict] = {}
 
 
 def _read_once(load, path: str):
     """``load(path)``, parsed once per worker process while neither the file nor any file in the config
     folder (where ``base_params_file`` names are looked up) changed: a sweep's cases share their files,
     and parsing them again per case cost a third of a compiled run. The result is shared: callers
-    copy what they change."""
+    copy what they change. Within one task of :func:`run_sweep_cases` the files are stamped once, at
+    its first case (the stamps cost 0.35 ms a case: a third of a case's Python in a lock-step task)."""
     from railslip_control.paths import config_dir
 
+    memo = _TASK_READ.get(threading.get_ident())
+    if memo is not None and (load, path) in memo:
+        return memo[(load, path)]
     st = os.stat(path)
     with os.scandir(config_dir()) as entries:  # os.scandir: a third of what pathlib's glob + stat cost per case
         folder = max((e.stat().st_mtime_ns for e in entries if e.name.endswith(".yaml") and e.is_file()), default=0)
     key = (load.__module__, load.__name__, str(path), st.st_mtime_ns, st.st_size, folder)
     if key not in _READ:
         _READ[key] = load(path)
+    if memo is not None:
+        memo[(load, path)] = _READ[key]
     return _READ[key]
 
 
@@ -268,12 +279,15 @@ def run_sweep_cases(cases) -> list[tuple[Any, str]]:
     alone). The cases that share a structure run in lock step in one compiled call
     (runner.run_closed_loops: the same results as one by one; a case's ``wall_s`` is its setup, its
     share of the batch and its judgement). Python's cyclic garbage collector is paused for the task
-    (its objects are freed by their reference counts; the worker's collections cost ~5 % of a task)."""
+    (its objects are freed by their reference counts; the worker's collections cost ~5 % of a task); the
+    case files are stamped once for the task (_read_once)."""
     paused = gc.isenabled()
     gc.disable()
+    _TASK_READ[threading.get_ident()] = {}
     try:
         return _run_cases(cases)
     finally:
+        del _TASK_READ[threading.get_ident()]
         if paused:
             gc.enable()
 

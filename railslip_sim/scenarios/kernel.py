@@ -72,7 +72,7 @@ else:  # pragma: no cover - without numba nothing here is called (coverage says 
 
 from railslip_sim.plants.compiled import (  # noqa: E402
     E_CK, E_FDX, E_FN, E_GAIN, E_J, E_KAPPA, E_LAG, E_M, E_MU, E_N0, E_OSC, E_R, E_RDX, E_SMAX, E_SREG,
-    _CK_AT_REST, _ep07_rhs, _ep07_rhs_s, _mu59, _rig_rhs, ep07_params, ep07_rk4_into, rig_rk4_into)
+    _CK_AT_REST, _ep07_rhs, _mu59, _rig_rhs, ep07_rk4_into, rig_rk4_into)
 from railslip_sim.plants.compiled import (  # noqa: E402
     P_FN as RP_FN, P_KAPPA as RP_KAPPA, P_LD as RP_LD, P_LQ as RP_LQ, P_MU as RP_MU, P_N as RP_N, P_OSC as RP_OSC,
     P_PP as RP_PP, P_PSI as RP_PSI, P_R1 as RP_R1, P_R2 as RP_R2, P_SMAX as RP_SMAX, P_SREG as RP_SREG)
@@ -1040,6 +1040,48 @@ def _b_rk4(X, U, t_s, h, n_sub, P, fv, rv, uniform, NT, NH, NE, TC, MISS):
             NT[c] = NE[c]
 
 
+@_njit_vec
+def _b_measured_accel(X, U, P, fv, rv, uniform, sine, t, NT, ACC, TC, MISS):
+    """What plant.measure() takes of every case at the period's start t: N(t) into NT (_normal's
+    expression; ``sine`` the batch's when it shares N's frequency) and dv/dt into ACC (_ep07_rhs_s's, with
+    N given), in one vectorised loop through the seated tables (seated here, at this very state), a case
+    outside a segment looked up as before: the same bits as the one-case kernel's measure."""
+    nc = X.shape[1]
+    fdx, rdx = P[E_FDX, 0], P[E_RDX, 0]
+    fl, rl = fv.shape[0] - 2, rv.shape[0] - 2
+    ck_any = False
+    for c in range(nc):
+        ck_any = ck_any or P[E_CK, c] != 0.0
+        _b_seat(fv, fdx, X[0, c], fl, TC, 0, c)
+        _b_seat(rv, rdx, X[1, c], rl, TC, 4, c)
+        s_c = sine if uniform else math.sin(2.0 * math.pi * P[E_FN, c] * t)
+        NT[c] = P[E_N0, c] * (1.0 + P[E_OSC, c] * s_c)
+    misses = _b_accel_loop(X, U, P, NT, ACC, TC, MISS, True, True, fv, rv, fdx, rdx, fl, rl) if ck_any else \
+        _b_accel_loop(X, U, P, NT, ACC, TC, MISS, True, False, fv, rv, fdx, rdx, fl, rl)
+    if misses:
+        for c in range(nc):
+            if MISS[c]:
+                t_f, f_f, _ok = _b_looked_up(fv, rv, fdx, rdx, fl, rl, X[0, c], X[1, c])
+                ACC[c] = _b_rhs(X[0, c], X[1, c], X[2, c], U[c], NT[c], P[E_R, c], P[E_J, c], P[E_M, c],
+                                P[E_LAG, c], P[E_GAIN, c], P[E_MU, c], P[E_SMAX, c], P[E_CK, c], P[E_SREG, c], t_f,
+                                f_f, True)[1]
+
+
+@_njit_vec_inline
+def _b_accel_loop(X, U, P, NT, ACC, TC, MISS, seated, ck_on, fv, rv, fdx, rdx, fl, rl):
+    """The loop of _b_measured_accel (vectorised); returns how many cases left their segments."""
+    misses = 0
+    for c in range(X.shape[1]):
+        w, v = X[0, c], X[1, c]
+        t_f, f_f, ok = _b_seated(TC, c, w, v, fdx, rdx)
+        ACC[c] = _b_rhs(w, v, X[2, c], U[c], NT[c], P[E_R, c], P[E_J, c], P[E_M, c], P[E_LAG, c], P[E_GAIN, c],
+                        P[E_MU, c], P[E_SMAX, c], P[E_CK, c], P[E_SREG, c], t_f, f_f, ck_on)[1]
+        m = 0 if ok else 1
+        MISS[c] = m
+        misses += m
+    return misses
+
+
 # _control inlined into the batch's loop (a call passes its seven arrays as ~50 words): 0.78-0.84 -> 0.71-0.75 us a
 # case and period (A/B, 3 pairs); the one-case kernel keeps the call (compile time)
 _control_inline = _njit_inline(_control.py_func) if compiled.AVAILABLE else _control
@@ -1065,7 +1107,7 @@ def closed_loop_batch(n, blocks, X, TS, CMD, CURVE, P, base, friction, resistanc
     friction, resistance = _untracked(friction), _untracked(resistance)
     work = np.empty(19)
     sample, truth, xc = _untracked(work[:6]), _untracked(work[6:15]), _untracked(work[15:])
-    NT, NH, NE = np.empty(nc), np.empty(nc), np.empty(nc)
+    NT, NH, NE, ACC = np.empty(nc), np.empty(nc), np.empty(nc), np.empty(nc)
     TC, MISS = np.empty((8, nc)), np.empty(nc, dtype=np.int64)
     decay = np.empty(nc)
     held = np.empty(nc, dtype=np.int64)  # the curve P[:, c] holds
@@ -1086,19 +1128,16 @@ def closed_loop_batch(n, blocks, X, TS, CMD, CURVE, P, base, friction, resistanc
         idx = _curve_index(rc_t, t) if rc_t.shape[0] > 0 else -1
         s_d, s_d_rate = _profile(prof_t, prof_s, t)
         shared_sine = math.sin(2.0 * math.pi * P[E_FN, 0] * t) if uniform else 0.0
+        # N(t) (the sine once for the batch when it shares N's frequency; the measured acceleration's, the
+        # truth's and the sub-steps' first) and plant.measure()'s dv/dt of every case (_ep07_rhs with N given)
+        _b_measured_accel(X, CMD, P, friction, resistance, uniform, shared_sine, t, NT, ACC, TC, MISS)
         for c in range(nc):
             if not active[c]:
                 continue
             pv = P[:, c]
-            # N(t) (_normal's expression; the sine once for the batch when it shares N's frequency): the
-            # measured acceleration's, the truth's and the sub-steps' first
-            sine = shared_sine if uniform else math.sin(2.0 * math.pi * pv[E_FN] * t)
-            normal = pv[E_N0] * (1.0 + pv[E_OSC] * sine)
-            NT[c] = normal
+            normal = NT[c]
             xc[0], xc[1], xc[2], xc[3] = X[0, c], X[1, c], X[2, c], X[3, c]
-            # plant.measure(): _ep07_rhs with N given
-            _a0, accel, _a2, _a3 = _ep07_rhs_s(xc[0], xc[1], xc[2], CMD[c], normal, ep07_params(pv), friction,
-                                               resistance)
+            accel = ACC[c]
             omega_m, v_m, accel_m = _measure(normals[c], uniforms[c], SP[c], SS[c], DLT[c], DLV[c], t, xc[0], xc[1],
                                              accel)
             omega, v = xc[0], xc[1]

@@ -3,6 +3,8 @@
 
 from __future__ import annotations
 
+import math
+
 import pytest
 import yaml
 from cases import CONFIG
@@ -107,3 +109,47 @@ def test_a_batched_task_gives_every_item_its_own_outcome():
     assert out == [(0.0, ""), (0.5, ""), (None, "ValueError: item 2 is bad"), (1.5, ""), (2.0, ""),
                    (None, "ValueError: item 5 is bad"), (3.0, "")]
 
+
+
+_OVERRIDES = st.dictionaries(
+    st.sampled_from(["gains.k", "gains.gamma0", "limits.torque_max_nm", "limits.v_min_m_s", "limits.v_max_m_s",
+                     "estimator.type", "law", "no.such.parameter"]),
+    st.one_of(st.floats(-10.0, 1e5), st.sampled_from(["none", "kalman", "theorem3", "x", True, math.nan])),
+    max_size=3)
+
+
+@settings(max_examples=60, deadline=None)
+@given(_OVERRIDES)
+def test_validating_only_the_swept_values_gives_the_full_validation(overrides):
+    """configure validates a case's swept values one by one and takes its base file's as checked (its
+    loader checked them): the same reasons, in the same order, as validating every value."""
+    from railslip_control.runtime.parameters import load_params_file, validate
+
+    base = load_params_file(CONFIG / "ep07_theorem3.yaml")
+    values = {**base, **overrides}
+    assert validate(values, known_valid=base.keys() - overrides.keys()) == validate(values)
+
+
+def test_a_task_stamps_its_case_files_once_and_a_later_task_sees_a_change(tmp_path, monkeypatch):
+    """run_sweep_cases stamps the case files (and the config folder) at its first case, not at every
+    case; the next task stamps them again, so a file changed between tasks is read again."""
+    import os
+
+    from railslip_sim.evaluation import sweep as S
+
+    scenario = tmp_path / "scenario.yaml"
+    scenario.write_text((CONFIG / "ep07_sec3.yaml").read_text())
+    sweep = load_sweep(write(tmp_path, {"scenario": str(scenario), "laws": ["theorem3"],
+                                        "grid": {"gains.k": [200.0, 300.0, 400.0, 500.0]}}))
+    scans = []
+    real = os.scandir
+    monkeypatch.setattr(S.os, "scandir", lambda path: scans.append(path) or real(path))
+    first = S.run_sweep_cases(sweep.cases)
+    assert all(err == "" for _, err in first) and len(scans) == 2  # the controller and the scenario file, once
+    assert [v["simulated_s"] for v, _ in first] == [5.0] * 4
+    text = scenario.read_text().replace("duration_s: 5.0", "duration_s: 0.6", 1)
+    assert text != scenario.read_text()
+    scenario.write_text(text)
+    os.utime(scenario, ns=(scenario.stat().st_mtime_ns + 10**9,) * 2)
+    again = S.run_sweep_cases(sweep.cases)
+    assert len(scans) == 4 and [v["simulated_s"] for v, _ in again] == [0.6] * 4
