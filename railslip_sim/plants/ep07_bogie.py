@@ -65,6 +65,7 @@ noise, drawn from ``numpy.random.default_rng(seed)``.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field
 from typing import Any
@@ -94,10 +95,14 @@ def curtius_kniffler_factor(v_m_s: float) -> float:
     return (7.5 / (3.6 * abs(v_m_s) + 44.0) + 0.161) / _CK_AT_REST
 
 
+# the default tables are the same for every plant (frozen, so one object serves them all): sampled once
+# per process, not once per plant (a sweep builds a plant per case)
+@functools.cache
 def _friction_table() -> OddLookupTable:
     return OddLookupTable.sample(lambda w: 24.0 * w, x_max=400.0, n=81)
 
 
+@functools.cache
 def _resistance_table() -> OddLookupTable:
     return OddLookupTable.sample(lambda v: 1.2 * (150.0 * v + 6.0 * v * v), x_max=100.0, n=101)
 
