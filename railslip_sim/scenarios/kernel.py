@@ -850,7 +850,8 @@ def rig_closed_loop(k0, k1, block, ps, pv, quantum, current_noise, n_sub, h, rng
 # The plant's RK4 sub-steps of the whole batch run as loops over the cases that LLVM vectorises (state and
 # parameters as arrays over the cases, structure of arrays; numba's numpy error model, so no zero-division
 # branch stops the vectoriser: batch_key admits only parameters where no division by zero can happen);
-# the look-up tables in a loop of their own (no gather on this CPU). The arithmetic is ep07_rk4_into's,
+# a sub-step's four stages in one loop, the look-up tables read through each case's seated segment (a look-up
+# with a data-dependent index does not vectorise: no gather on this CPU). The arithmetic is ep07_rk4_into's,
 # operation for operation (eq. (59) with kappa = 2 written out as _mu59 does it), so a case's state is the
 # one-case kernel's bit for bit.
 if compiled.AVAILABLE:

@@ -5,15 +5,16 @@ sweep's batched closed loop, ``kernel._b_rk4``; first measured here as a prototy
 
     .venv/bin/python tests/bench/bench_batch_rk4.py [--periods 1000]
 
-The batch holds the state as arrays over the cases (structure of arrays) and runs each RK4 stage as
-loops over the cases: the look-up tables of (1)-(2) in one loop (scalar: LLVM does not gather on
-this CPU), the rest of (1)-(5) in another with numba's numpy error model (no zero-division branches),
-so that LLVM vectorises it across cases (packed divisions, checked in the prototype's machine code);
-N(t) is computed once per stage time when the batch shares its frequency. The arithmetic is
-ep07_rk4_into's operation for operation, so every case's state must equal the one-case sub-steps'
-bit for bit (checked in every row). Cases: the Sec. 3 plant (kappa = 2) with mu_max and the held
-command varied per case
-the tables are shared by the batch (one scenario's plant).
+The batch holds the state as arrays over the cases (structure of arrays) and runs each RK4 sub-step
+as one loop over the cases (its four stages fused, numba's numpy error model: no zero-division
+branches) that LLVM vectorises (ymm on this CPU). The look-up tables of (1)-(2) read each case's
+segment, seated once per period (kernel._b_seat: index, values[i], values[i+1] - values[i]) instead of
+looking up with a data-dependent index (which does not vectorise: no gather here); a sub-step that
+leaves a segment is computed again with the look-ups. N(t) is computed once per stage time when the
+batch shares its frequency. The arithmetic is ep07_rk4_into's operation for operation, so every case's
+state must equal the one-case sub-steps' bit for bit (checked in every row). Cases: the Sec. 3 plant
+(kappa = 2) with mu_max and the held command varied per case; the tables are shared by the batch (one
+scenario's plant).
 
 Only the plant's sub-steps are measured here; the closed loop around them (sensors, estimation
 stage, law, traces per case: kernel.closed_loop_batch) is measured by bench_sweep.py (docs/benchmarks.md).
