@@ -921,6 +921,18 @@ def _b_seat(values, dx, x, last, TC, row, c):
 
 
 @_njit_vec_inline
+def _b_seat_all(X, P, fv, rv, fdx, rdx, fl, rl, TC):
+    """Every case's table segments at its state (omega X[0], v X[1]) into TC; whether any case of the batch
+    has the Curtius-Kniffler factor."""
+    ck_any = False
+    for c in range(X.shape[1]):
+        ck_any = ck_any or P[E_CK, c] != 0.0
+        _b_seat(fv, fdx, X[0, c], fl, TC, 0, c)
+        _b_seat(rv, rdx, X[1, c], rl, TC, 4, c)
+    return ck_any
+
+
+@_njit_vec_inline
 def _b_rhs(w, v, t_n, u, normal, r, j, m, lag, gain, mu_max, smax, ck, sreg, t_f, f_f, ck_on):
     """_ep07_rhs_s (kappa = 2: _mu59 written out), the tables' values t_f (friction at w) and f_f
     (resistance at v) given; branches as selects, the same operations in the same order. ``ck_on`` False
@@ -1009,11 +1021,7 @@ def _b_rk4(X, U, t_s, h, n_sub, P, fv, rv, uniform, NT, NH, NE, TC, MISS):
     nc = X.shape[1]
     fdx, rdx = P[E_FDX, 0], P[E_RDX, 0]
     fl, rl = fv.shape[0] - 2, rv.shape[0] - 2
-    ck_any = False
-    for c in range(nc):
-        ck_any = ck_any or P[E_CK, c] != 0.0
-        _b_seat(fv, fdx, X[0, c], fl, TC, 0, c)
-        _b_seat(rv, rdx, X[1, c], rl, TC, 4, c)
+    ck_any = _b_seat_all(X, P, fv, rv, fdx, rdx, fl, rl, TC)
     tt = t_s  # NT holds N(t_s) of every case
     for _s in range(n_sub):
         if uniform:  # one N(t) frequency in the batch: the sine once, the same expression
@@ -1050,15 +1058,12 @@ def _b_measured_accel(X, U, P, fv, rv, uniform, sine, t, NT, ACC, TC, MISS):
     nc = X.shape[1]
     fdx, rdx = P[E_FDX, 0], P[E_RDX, 0]
     fl, rl = fv.shape[0] - 2, rv.shape[0] - 2
-    ck_any = False
+    ck_any = _b_seat_all(X, P, fv, rv, fdx, rdx, fl, rl, TC)
     for c in range(nc):
-        ck_any = ck_any or P[E_CK, c] != 0.0
-        _b_seat(fv, fdx, X[0, c], fl, TC, 0, c)
-        _b_seat(rv, rdx, X[1, c], rl, TC, 4, c)
         s_c = sine if uniform else math.sin(2.0 * math.pi * P[E_FN, c] * t)
         NT[c] = P[E_N0, c] * (1.0 + P[E_OSC, c] * s_c)
-    misses = _b_accel_loop(X, U, P, NT, ACC, TC, MISS, True, True, fv, rv, fdx, rdx, fl, rl) if ck_any else \
-        _b_accel_loop(X, U, P, NT, ACC, TC, MISS, True, False, fv, rv, fdx, rdx, fl, rl)
+    misses = _b_accel_loop(X, U, P, NT, ACC, TC, MISS, True, fv, rv, fdx, rdx, fl, rl) if ck_any else \
+        _b_accel_loop(X, U, P, NT, ACC, TC, MISS, False, fv, rv, fdx, rdx, fl, rl)
     if misses:
         for c in range(nc):
             if MISS[c]:
@@ -1069,7 +1074,7 @@ def _b_measured_accel(X, U, P, fv, rv, uniform, sine, t, NT, ACC, TC, MISS):
 
 
 @_njit_vec_inline
-def _b_accel_loop(X, U, P, NT, ACC, TC, MISS, seated, ck_on, fv, rv, fdx, rdx, fl, rl):
+def _b_accel_loop(X, U, P, NT, ACC, TC, MISS, ck_on, fv, rv, fdx, rdx, fl, rl):
     """The loop of _b_measured_accel (vectorised); returns how many cases left their segments."""
     misses = 0
     for c in range(X.shape[1]):
