@@ -11,7 +11,8 @@ command sequence that maximises the run's utilisation, by L-BFGS-B over a piecew
 (20 -> 10 -> 5 -> 2 -> 1 ms blocks) from the law's, the oracle's and the landing bound's commands,
 in two windows: from 2.4 s to the end (full hindsight: it may act before the drop) and from the
 first sample that shows the rail change (2.502 s; before it the start's own commands: a controller
-that cannot see the drop coming). ``--plot DIR`` draws the optimum beside the law (png).
+that cannot see the drop coming); with ``--blind`` also one that foresees neither change (the wet
+stage optimised for a rail that stays wet, then the return). ``--plot DIR`` draws the optimum beside the law (png).
 
     PYTHONPATH=. .venv/bin/python tests/bench/bench_drop_windows.py [--rows theorem3_cfb,exact_model_oracle]
         [--landing] [--grid 2.66:2.85:0.0025] [--optimal [--windows 2.4,2.502] [--drops ...] [--plot DIR]
@@ -103,7 +104,7 @@ LANDING_SWITCH_S = {"drop_020_kept": 2.66, "drop_020_moved": 2.685, "drop_012_ke
                     "drop_012_moved": 2.705}  # the --landing grid's best (docs/adhesion_loss.md)
 
 
-def run_optimal(drop: str, windows, max_iter: int, plot_dir: str | None, out: list) -> None:
+def run_optimal(drop: str, windows, max_iter: int, plot_dir: str | None, out: list, blind: bool = False) -> None:
     from railslip_sim.evaluation import hindsight as H
 
     path = config_dir() / "adhesion_loss" / f"{drop}.yaml"
@@ -128,6 +129,44 @@ def run_optimal(drop: str, windows, max_iter: int, plot_dir: str | None, out: li
                     "levels": [lv.__dict__ for lv in res.levels]})
         if plot_dir:
             plot_optimal(plot_dir, drop, t_a, scored["traces"], law_traces, cfg)
+    if blind:
+        optimal_blind(drop, cfg, problem, starts, max_iter, plot_dir, law_traces, out)
+
+
+def optimal_blind(drop, cfg, problem, starts, max_iter, plot_dir, law_traces, out) -> None:
+    """Neither rail change foreseen: up to the first sample that shows the return (3.502 s) the
+    commands are those of a start (the law's or a reference's: none foresees a change) or the
+    optimum from 2.502 s for a rail that stays wet (what a controller that cannot see the return
+    believes), from then on the optimum on the real rail from each. Not a bound: a controller that
+    cannot see the return may do better than all of these before it."""
+    from dataclasses import replace as dc_replace
+
+    from railslip_sim.evaluation import hindsight as H
+
+    plant = cfg.make_plant()
+    plant.params = dc_replace(plant.params, rail_changes=plant.params.rail_changes[:1])
+    wet = H.HindsightProblem(plant, problem.n, problem.dt_s, problem.torque_max_nm)
+    stage1 = H.optimise(wet, starts, window_s=(2.502, None), blocks=(20, 5, 1), max_iter=max_iter)
+    k_ret = int(np.searchsorted(problem.clock, 3.502 - 1e-9))
+    spliced = {f"wet optimum + {name}": np.concatenate([stage1.commands_nm[:k_ret], u[k_ret:]])
+               for name, u in starts.items()}
+    spliced["wet optimum"] = stage1.commands_nm
+    spliced.update(starts)  # the law's and the references' own commands foresee no change either
+    res = H.optimise(problem, spliced, window_s=(3.502, None), blocks=(20, 5, 1), max_iter=max_iter)
+    scored = problem.score(res.commands_nm, cfg)
+    print(line("hindsight optimum, neither change foreseen", drop, scored["traces"]), flush=True)
+    print(f"    wet-rail stage {stage1.utilisation * 100:.3f} % (on the wet-forever rail); after the return: "
+          + ", ".join(f"{k} {v * 100:.3f} %" for k, v in res.start_utilisations.items())
+          + f"; optimum {res.utilisation * 100:.3f} % (runner {scored['utilisation_run'] * 100:.3f} %)")
+    for lv in stage1.levels + res.levels:
+        print(f"    {lv.start}: {lv.block} ms blocks {lv.utilisation * 100:.3f} %, {lv.iterations} it, "
+              f"{lv.evaluations} ev, |pg| {lv.projected_gradient:.3g}, {lv.message}")
+    out.append({"drop": drop, "window_from_s": "blind", "utilisation_run": scored["utilisation_run"],
+                "utilisation_drop_second": scored["utilisation_drop_second"],
+                "window_losses": window_losses(scored["traces"]), "starts": res.start_utilisations,
+                "levels": [lv.__dict__ for lv in stage1.levels + res.levels]})
+    if plot_dir:
+        plot_optimal(plot_dir, drop, "blind", scored["traces"], law_traces, cfg)
 
 
 def plot_optimal(plot_dir: str, drop: str, t_a: float, opt, law, cfg) -> None:
@@ -175,6 +214,8 @@ def main(argv=None) -> int:
     ap.add_argument("--windows", default="2.4,2.502", help="--optimal: the windows' start times [s]")
     ap.add_argument("--drops", default=",".join(DROPS))
     ap.add_argument("--max-iter", type=int, default=300, help="--optimal: L-BFGS-B iterations per level")
+    ap.add_argument("--blind", action="store_true",
+                    help="--optimal: also the optimum that foresees neither rail change (wet-rail stage, then the return)")
     ap.add_argument("--plot", metavar="DIR", help="--optimal: png of the optimum beside the law into DIR")
     ap.add_argument("--json", help="--optimal: the figures and convergence records into this file")
     args = ap.parse_args(argv)
@@ -197,7 +238,8 @@ def main(argv=None) -> int:
             best = min(grid, key=drop_second_loss)
             print(line(f"landing bound, t_switch {best:.4f} s", drop, run_landing(drop, float(best))), flush=True)
         if args.optimal:
-            run_optimal(drop, [float(x) for x in args.windows.split(",")], args.max_iter, args.plot, found)
+            run_optimal(drop, [float(x) for x in args.windows.split(",") if x], args.max_iter, args.plot, found,
+                        args.blind)
     if args.json:
         import json
 
