@@ -254,6 +254,7 @@ class HindsightProblem:
     dt_s: float
     torque_max_nm: float
     t_from_s: float = 0.5
+    sign: float = 1.0  # sign(s_d): +1 traction, -1 braking (the suite's sign(s_d) F_a)
     clock: np.ndarray = field(init=False)
     mu_k: np.ndarray = field(init=False)
     smax_k: np.ndarray = field(init=False)
@@ -284,7 +285,7 @@ class HindsightProblem:
         self.smax_k = np.array([c.s_max for c in curves])
         avail = np.array([p.peak(c, 0.0)[1] * p.normal_force(tk) for c, tk in zip(curves, clock)])
         inside = clock >= self.t_from_s
-        self.weight = np.where(inside, 1.0 / avail[inside].sum(), 0.0)
+        self.weight = np.where(inside, math.copysign(1.0, self.sign) / avail[inside].sum(), 0.0)
         self.x0 = np.array(self.plant.x, dtype=float)
         packed = compiled.ep07_pack(p, p.curve_at(0.0))
         if packed is None:
@@ -297,8 +298,10 @@ class HindsightProblem:
         """For a loaded scenario (:func:`railslip_sim.scenarios.loader.load_scenario`): its plant, reset
         as the runner's caller resets it, its period and duration."""
         sc = cfg.scenario
+        if sc.stop_below_m_s is not None or any(s * sc.slip_profile.points[0][1] <= 0.0 for _, s in sc.slip_profile.points):
+            raise ValueError("HindsightProblem.from_scenario: needs a run of fixed length with s_d of one sign")
         return cls(cfg.make_plant(), int(round(sc.duration_s / sc.control_period_s)), sc.control_period_s,
-                   torque_max_nm)
+                   torque_max_nm, sign=sc.slip_profile.points[0][1])
 
     # -- evaluation ---------------------------------------------------------------------------------
     def state_at(self, commands_nm, k: int) -> np.ndarray:

@@ -60,11 +60,13 @@ def test_the_problem_scores_a_command_sequence_as_the_runner_and_the_suite_do():
         problem.utilisation(u[:-1])
 
 
-def test_the_gradient_is_the_discrete_plants():
+@pytest.mark.parametrize("kappa", [2.0, 2.5])
+def test_the_gradient_is_the_discrete_plants(kappa):
     from railslip_sim.plants.ep07_bogie import RailChange
     from railslip_control.models.adhesion import AdhesionCurve59
 
-    cfg = _case(duration_s=1.0, rail_changes=(RailChange(0.55, AdhesionCurve59(0.2, 0.06)),))
+    cfg = _case(duration_s=1.0, adhesion=AdhesionCurve59(0.34, 0.096, kappa),
+                rail_changes=(RailChange(0.55, AdhesionCurve59(0.2, 0.06, kappa)),))
     problem = H.HindsightProblem(cfg.make_plant(), 1000, 1e-3, T_MAX)
     u = np.full(1000, 45_000.0)  # spins the wheel on the wet rail: the falling side, far from linear
     adjoint, fd = H.check_gradient(problem, u, [300, 520, 560, 700, 990], k0=200, step_nm=0.05)
@@ -72,24 +74,33 @@ def test_the_gradient_is_the_discrete_plants():
     assert np.all(np.abs(adjoint) > 0)
 
 
-def test_on_a_constant_rail_the_optimum_holds_the_peak_and_beats_every_start():
-    cfg = _case(duration_s=1.2)
-    problem = H.HindsightProblem(cfg.make_plant(), 1200, 1e-3, T_MAX)
+def test_on_a_constant_rail_the_optimum_holds_the_peak():
+    cfg = _case(duration_s=1.0)
+    problem = H.HindsightProblem(cfg.make_plant(), 1000, 1e-3, T_MAX)
     oracle = np.asarray(_oracle_commands(cfg)["torque_command_nm"])
-    constant = np.full(1200, cfg.make_plant().x[2])  # the start's equilibrium torque: slip 0.05
     low = 0.97 * oracle  # 3 % less torque than the peak needs: the wheel settles on the rising side
-    res = H.optimise(problem, {"constant": constant, "below the peak": low}, window_s=(0.0, None), blocks=(20, 5),
-                     max_iter=150)
-    print(res.levels, res.start_utilisations)
-    assert res.start_utilisations["constant"] < 0.85  # slip 0.05 on a curve peaking at 0.096: ~82 %
+    res = H.optimise(problem, {"below the peak": low}, window_s=(0.0, None), blocks=(20, 5), max_iter=80)
     assert res.start_utilisations["below the peak"] < 0.99
-    assert res.utilisation >= max(res.start_utilisations.values())
     assert res.utilisation == pytest.approx(problem.utilisation(res.commands_nm), abs=1e-12)
     assert np.all(np.abs(res.commands_nm) <= T_MAX)
     traces = problem.score(res.commands_nm, cfg)["traces"]
     t, s = traces["t_s"], traces["slip"]
     assert res.utilisation > 0.9999
     assert np.max(np.abs(s[t >= 0.5] - 0.096)) < 0.01  # the known answer: the peak, held
+
+
+def test_the_optimum_is_never_below_any_start():
+    cfg = _case(duration_s=0.8)
+    problem = H.HindsightProblem(cfg.make_plant(), 800, 1e-3, T_MAX)
+    oracle = np.asarray(_oracle_commands(cfg)["torque_command_nm"])
+    constant = np.full(800, cfg.make_plant().x[2])  # the start's equilibrium torque: slip 0.05, ~80 %
+    starts = {"constant": constant, "oracle": oracle, "spin": np.full(800, T_MAX)}
+    for blocks, iters in (((40,), 2), ((40, 1), 3)):  # too few iterations to refine: the starts decide
+        res = H.optimise(problem, starts, window_s=(0.3, None), blocks=blocks, max_iter=iters)
+        assert res.start_utilisations["constant"] < 0.85
+        assert res.utilisation >= max(res.start_utilisations.values()) == res.start_utilisations["oracle"]
+        assert res.utilisation == pytest.approx(problem.utilisation(res.commands_nm), abs=1e-12)
+        assert [lv.start for lv in res.levels][:3] == ["constant", "oracle", "spin"]
 
 
 def test_the_reference_refuses_what_it_does_not_model():
