@@ -84,6 +84,25 @@ def parameter_ranges(traces: dict[str, np.ndarray]) -> dict[str, tuple[float, fl
     return out
 
 
+def judged_metrics(traces: dict[str, np.ndarray], transient_s: float = 0.5):
+    """The metrics the suite's judgement reports, from one window: (RMS e_s, max |e_s|, adhesion
+    utilisation, torque total variation, the window's slip and error ``(s, e)`` for the verdict).
+    The same operations on the same samples as :func:`slip_errors`, :func:`adhesion_utilisation`
+    and :func:`torque_total_variation` (the same values bit for bit, the same errors in the same
+    order), without the adaptive-parameter ranges (half the metrics' time a 5 s case) and with the
+    window's mask computed once. Beyond the paper: speed only."""
+    mask = _window(traces["t_s"], transient_s)
+    s = np.asarray(traces["slip"])[mask]
+    s_d = np.asarray(traces["s_d"])[mask]
+    e = s - s_d
+    rms, worst = float(np.sqrt(np.mean(e * e))), float(np.max(np.abs(e)))
+    used = np.sum(np.sign(s_d) * np.asarray(traces["adhesion_force_n"])[mask])
+    available = np.sum(np.asarray(traces["available_force_n"])[mask])
+    if available <= 0.0:
+        raise ValueError("available force integrates to <= 0: no adhesion to use")
+    return rms, worst, float(used / available), torque_total_variation(traces["torque_command_nm"]), s, e
+
+
 def run_metrics(traces: dict[str, np.ndarray], transient_s: float = 0.5) -> RunMetrics:
     """All metrics of one run from the traces of :func:`~railslip_sim.scenarios.runner.run_closed_loop`."""
     rms, worst = slip_errors(traces["t_s"], traces["slip"], traces["s_d"], transient_s)

@@ -37,7 +37,7 @@ import numpy as np
 
 from railslip_control.laws import registry
 from railslip_control.paths import config_dir
-from railslip_sim.evaluation.metrics import run_metrics
+from railslip_sim.evaluation.metrics import judged_metrics
 from railslip_sim.plants.ep07_bogie import ideal_stopping_distance  # noqa: F401  (the EP07 one, for callers)
 
 STABLE_BAND = 0.02
@@ -84,7 +84,11 @@ def verdict(traces) -> str:
     if not after.any():
         return "too short"
     s = traces["slip"][after]
-    e = s - traces["s_d"][after]
+    return _verdict(s, s - traces["s_d"][after])
+
+
+def _verdict(s, e) -> str:
+    """The verdict from the slip ``s`` and its error ``e`` after the first 0.5 s."""
     if np.any(~np.isfinite(s)) or np.max(np.abs(s)) > LOST_SLIP:
         return "lost"
     return "stable" if np.max(np.abs(e)) <= STABLE_BAND else "limit cycle"
@@ -119,7 +123,7 @@ def run_configured(law: str, values: dict, cfg, scenario_name: str, started: flo
 def judge(law: str, traces, cfg, scenario_name: str, started: float) -> CaseResult:
     """The suite's judgement of one run's traces on the loaded scenario ``cfg`` (metrics, stopping
     extension, verdict; wall time since ``started``)."""
-    m = run_metrics(traces)
+    rms, worst, utilisation, variation, s, e = judged_metrics(traces)  # run_metrics' values, one window
     extension = math.nan
     ideal = cfg.entry.ideal_stopping_distance  # the plant's (registry); None: no extension to report
     if cfg.scenario.stop_below_m_s is not None and ideal is not None:
@@ -130,8 +134,8 @@ def judge(law: str, traces, cfg, scenario_name: str, started: float) -> CaseResu
             extension = (traces["distance_m"][-1] - d_ideal) / d_ideal
         else:
             extension = math.inf  # did not stop within the scenario's duration
-    return CaseResult(law, scenario_name, m.rms_slip_error, m.max_slip_error, m.adhesion_utilisation,
-                      m.torque_total_variation_nm, extension, verdict(traces), time.perf_counter() - started,
+    return CaseResult(law, scenario_name, rms, worst, utilisation, variation, extension, _verdict(s, e),
+                      time.perf_counter() - started,
                       traces["t_s"].size * cfg.scenario.control_period_s)
 
 
