@@ -231,7 +231,17 @@ def configure(case: SweepCase):
     if reasons:
         raise ValueError("; ".join(reasons))
     base = _read_once(load_scenario, case.scenario_file)
-    return values, build_scenario({**base.values, **scen})
+    held = _VALID_BASE.get(id(base))
+    if held is None or held[0] is not base:  # every value of the base (file and defaults) checked once
+        from railslip_sim.scenarios.loader import scenario_parameters
+        from railslip_msgs_py.contract.parameters import validate as validate_scenario
+
+        held = _VALID_BASE[id(base)] = (base, not validate_scenario(scenario_parameters(), base.values))
+    known = base.values.keys() - scen.keys() if held[1] else ()
+    return values, build_scenario({**base.values, **scen}, known_valid=known)
+
+
+_VALID_BASE: dict[int, tuple] = {}  # id(a parsed scenario of _read_once) -> (it, all its values pass their checks)
 
 
 _READ: dict = {}

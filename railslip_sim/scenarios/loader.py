@@ -12,6 +12,7 @@ duration, initial state, slip profile, ``sensors.*``) and each registered plant'
 
 from __future__ import annotations
 
+from collections.abc import Collection
 from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any
@@ -156,15 +157,18 @@ class ScenarioConfig:
         return plant
 
 
-def build_scenario(values: dict[str, Any]) -> ScenarioConfig:
-    """Dataclasses from a flat parameter dict (defaults filled in); ValueError says what is wrong."""
+def build_scenario(values: dict[str, Any], known_valid: Collection[str] = ()) -> ScenarioConfig:
+    """Dataclasses from a flat parameter dict (defaults filled in); ValueError says what is wrong.
+    ``known_valid``: names whose values in ``values`` passed their own checks already (a sweep case's
+    base file): only the others are checked one by one (the same reasons in the same order, each
+    value's check depends on that value alone); the unknown names and the cross-checks see them all."""
     entry = plant_entry(str(values.get("plant_type", "ep07")))  # may register a plant (module:name)
     specs = scenario_parameters()
     unknown = sorted(set(values) - {spec.name for spec in specs})
     if unknown:
         hint = " (a controller file? it sets 'law')" if "law" in unknown else ""
         raise ValueError(f"unknown scenario parameter(s){hint}: {', '.join(unknown)}")
-    reasons = validate(specs, values)
+    reasons = validate(specs, {k: x for k, x in values.items() if k not in known_valid} if known_valid else values)
     if reasons:
         raise ValueError("; ".join(reasons))
     v = {**{spec.name: spec.default for spec in specs}, **values}

@@ -130,6 +130,33 @@ def test_validating_only_the_swept_values_gives_the_full_validation(overrides):
     assert validate(values, known_valid=base.keys() - overrides.keys()) == validate(values)
 
 
+_SCENARIO_OVERRIDES = st.dictionaries(
+    st.sampled_from(["plant.mass_kg", "plant.torque_lag_s", "seed", "duration_s", "initial_velocity_m_s",
+                     "sensors.velocity_noise_m_s", "plant.speed_dependence", "no.such.parameter"]),
+    st.one_of(st.floats(-10.0, 1e5), st.integers(-5, 10), st.sampled_from(["none", "x", True, math.nan, -math.inf])),
+    max_size=3)
+
+
+@settings(max_examples=60, deadline=None)
+@given(_SCENARIO_OVERRIDES)
+def test_building_a_scenario_checking_only_the_swept_values_gives_the_full_checks(overrides):
+    """configure builds a case's scenario checking its swept values one by one (its base file's and the
+    defaults were checked once): the same scenario, or the same error with the same reasons in the same order."""
+    from railslip_sim.scenarios.loader import build_scenario, load_scenario
+
+    base = load_scenario(CONFIG / "ep07_sec3.yaml")
+    values = {**base.values, **overrides}
+
+    def built(**kw):
+        try:
+            cfg = build_scenario(values, **kw)
+        except ValueError as exc:
+            return str(exc)
+        return cfg.values, cfg.plant, cfg.sensors, cfg.scenario, cfg.seed
+
+    assert built(known_valid=base.values.keys() - overrides.keys()) == built()
+
+
 def test_a_task_stamps_its_case_files_once_and_a_later_task_sees_a_change(tmp_path, monkeypatch):
     """run_sweep_cases stamps the case files (and the config folder) at its first case, not at every
     case; the next task stamps them again, so a file changed between tasks is read again."""
