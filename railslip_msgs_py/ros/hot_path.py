@@ -214,10 +214,11 @@ class HotLoop:
     def due(self) -> bool:
         return time.monotonic_ns() >= self._next_ns
 
-    def ready_to_serve(self) -> bool:
-        """Whether the due work runs now: right after a wait that handed over an input message
-        (not /clock alone), or ``grace_s`` after it fell due when none came."""
-        now = time.monotonic_ns()
+    def ready_to_serve(self, now_ns: int | None = None) -> bool:
+        """Whether the due work runs now (``now_ns`` of ``time.monotonic_ns()``, read if not given):
+        right after a wait that handed over an input message (not /clock alone), or ``grace_s``
+        after it fell due when none came."""
+        now = time.monotonic_ns() if now_ns is None else now_ns
         return now >= self._next_ns and (self.last_hot > 0 or now >= self._next_ns + self.grace_ns)
 
     def _wait_ns(self, now_ns: int) -> int:

@@ -38,21 +38,24 @@ def loop():
 
 
 def test_due_work_waits_for_a_sample_within_its_grace(loop):
+    """The rule at given instants (a loaded machine may stop this process for longer than the
+    grace between two statements: the times are set, not read)."""
     hot, _, _ = loop
     now = time.monotonic_ns()
     hot._next_ns = now - 1_000_000  # due 1 ms ago, within the 2 ms grace
     hot.last_hot = 0
-    assert not hot.ready_to_serve()  # no sample yet: wait for it
-    assert 0 < hot._wait_ns(time.monotonic_ns()) <= 1_000_000  # ... until the grace ends
+    assert not hot.ready_to_serve(now)  # no sample yet: wait for it
+    assert hot._wait_ns(now) == 1_000_000  # ... until the grace ends
+    assert hot.ready_to_serve(now + 1_000_000)  # the grace is over: without a sample
     hot.last_hot = 1
-    assert hot.ready_to_serve()  # a sample just answered: now
+    assert hot.ready_to_serve(now)  # a sample just answered: now
     hot._next_ns = now - 3_000_000  # due 3 ms ago: past the grace, with or without a sample
     hot.last_hot = 0
-    assert hot.ready_to_serve()
-    hot._next_ns = time.monotonic_ns() + 5_000_000  # not due: never
+    assert hot.ready_to_serve(now)
+    hot._next_ns = now + 5_000_000  # not due: never
     hot.last_hot = 1
-    assert not hot.ready_to_serve()
-    assert 4_000_000 < hot._wait_ns(time.monotonic_ns()) <= 5_000_000
+    assert not hot.ready_to_serve(now)
+    assert hot._wait_ns(now) == 5_000_000
 
 
 def test_the_executor_is_polled_every_executor_period_not_every_tick(loop):
