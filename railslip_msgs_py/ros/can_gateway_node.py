@@ -48,7 +48,7 @@ from railslip_msgs_py.gateways.can_codec import (
     SignalMap,
     load_dbc,
 )
-from railslip_msgs_py.ros.qos import control_qos
+from railslip_msgs_py.ros.qos import control_qos, sample_qos
 from railslip_msgs_py.ros.node_main import run_node
 from railslip_msgs_py.ros.parameters import declare_values
 
@@ -116,9 +116,9 @@ class CanGatewayNode(Node):
         self.frames_handled = 0
         self.lag_samples: list[float] | None = None  # a list: receive-to-handled lag [s] per frame (benchmark)
 
-        qos = control_qos(values["sensor_qos_reliability"])
+        qos = sample_qos(values["sensor_qos_reliability"])  # a recorder that falls behind still gets every sample
         self.diag_pub = self.create_publisher(DiagnosticArray, C.DIAGNOSTICS, 10)
-        self.clock_pub = self.create_publisher(ClockMsg, C.CLOCK, 10) if values["publish_clock"] else None
+        self.clock_pub = self.create_publisher(ClockMsg, C.CLOCK, sample_qos()) if values["publish_clock"] else None
         vehicle = values["vehicle_namespace"].strip("/")
         self.velocity_pub = self.create_publisher(TwistStamped, _topic(vehicle, C.VEHICLE_VELOCITY), qos)
         self.accel_pub = self.create_publisher(AccelStamped, _topic(vehicle, C.VEHICLE_ACCELERATION), qos)

@@ -36,6 +36,16 @@ def command_qos() -> QoSProfile:
     return control_qos(depth=COMMAND_DEPTH)
 
 
+def sample_qos(reliability: str = "reliable") -> QoSProfile:
+    """What a plant, the simulator or a gateway publishes the loop's samples with (wheel_speed,
+    vehicle_velocity, ..., drive_state, /clock): the control QoS with a writer history of
+    OUTPUT_DEPTH. The controller paces lockstep, not a recorder: a recorder stalled for more than
+    10 samples lost the oldest from a history of 10 (15 of 2 000 wheel_speed samples under a CPU hog
+    at load 9), and a reader's KEEP_ALL cannot bring back what the writer has dropped. Readers keep
+    their own depth (the controller's is 10)."""
+    return control_qos(reliability, depth=OUTPUT_DEPTH)
+
+
 def output_qos() -> QoSProfile:
     """ground_truth, controller_state: the control QoS with a history of OUTPUT_DEPTH (see there)."""
     return control_qos(depth=OUTPUT_DEPTH)

@@ -32,7 +32,7 @@ from std_msgs.msg import Float64MultiArray
 from railslip_control.runtime.parameters import current_map
 from railslip_msgs_py.contract import messages as C
 from railslip_msgs_py.gateways import ros2_control as R
-from railslip_msgs_py.ros.qos import control_qos
+from railslip_msgs_py.ros.qos import control_qos, sample_qos
 from railslip_msgs_py.ros.node_main import run_node
 from railslip_msgs_py.ros.parameters import declare_values
 
@@ -55,8 +55,8 @@ class Ros2ControlAdapter(Node):
         self.rejected: dict[str, int] = {}
         self.forwarded = 0
         vehicle = values["vehicle_namespace"].strip("/")
-        qos = control_qos()
-        self.wheel_pub = self.create_publisher(JointState, _topic(vehicle, C.WHEEL_SPEED), qos)
+        qos, out = control_qos(), sample_qos()  # readers' and writers' history (qos.sample_qos)
+        self.wheel_pub = self.create_publisher(JointState, _topic(vehicle, C.WHEEL_SPEED), out)
         self.current_pubs = {}
         groups: dict[str, list[str]] = {}
         for joint, ns in zip(self.joints, namespaces):
@@ -65,7 +65,7 @@ class Ros2ControlAdapter(Node):
             axle_ns = f"{vehicle}/{ns}".strip("/")
             if len(joints) == 1:  # one controller per axle: its motor_current and torque_command
                 self.current_pubs[joints[0]] = self.create_publisher(Vector3Stamped, _topic(axle_ns, C.MOTOR_CURRENT),
-                                                                     qos)
+                                                                     out)
                 self.create_subscription(JointState, _topic(axle_ns, C.TORQUE_COMMAND), self._on_torque(joints[0]),
                                          qos)
             else:  # one controller serving these joints: one torque_command with all of them

@@ -162,8 +162,8 @@ def run_ros(scenario_path: Path, controller_path: Path, run_dir: Path, mode: str
             inputs: str = "separate", simulator_overrides: tuple[str, ...] = (), on_running=None):
     """Run the closed loop over DDS; node logs go to run_dir, the bag (if ``record``) to
     run_dir/bag. ``inputs``: the controller's inputs come on the separate topics or in the one
-    drive_state message per sample. ``on_running({"controller": proc, "simulator": proc})`` is
-    called once both node processes run (the benchmarks stall them from there). Returns
+    drive_state message per sample. ``on_running({"controller": proc, "simulator": proc})`` (and
+    ``"recorder"`` if ``record``) is called once the node processes run (the benchmarks stall them from there). Returns
     (traces, metrics)."""
     if inputs not in ("separate", "drive_state"):
         raise ValueError(f"inputs must be 'separate' or 'drive_state', got {inputs!r}")
@@ -203,7 +203,7 @@ def run_ros(scenario_path: Path, controller_path: Path, run_dir: Path, mode: str
                 env=env, stdout=sim_log, stderr=subprocess.STDOUT)
             procs.append(simulator)
             if on_running is not None:
-                on_running({"controller": controller, "simulator": simulator})
+                on_running({"controller": controller, "simulator": simulator, **({"recorder": procs[0]} if record else {})})
             started = time.monotonic()
             while simulator.poll() is None:
                 monitor.spin_for(0.1)

@@ -60,7 +60,7 @@ def simulator_main(argv: list[str] | None = None) -> int:
     from sensor_msgs.msg import JointState
 
     from railslip_msgs_py.contract import messages as C
-    from railslip_msgs_py.ros.qos import command_qos, control_qos
+    from railslip_msgs_py.ros.qos import command_qos, sample_qos
     from railslip_sim.plants.four_axle import FourAxleLocomotive
     from railslip_sim.scenarios import four_axle as F
 
@@ -80,9 +80,9 @@ def simulator_main(argv: list[str] | None = None) -> int:
             return
         C.merge_answers(answers.setdefault(C.stamp_ns(msg), {}), row)  # the first command per joint
 
-    wheel_pub = node.create_publisher(JointState, "/wheel_speed", control_qos())
-    vel_pub = node.create_publisher(TwistStamped, "/vehicle_velocity", control_qos())
-    demand_pub = node.create_publisher(JointState, "/traction_demand", control_qos())
+    wheel_pub = node.create_publisher(JointState, "/wheel_speed", sample_qos())
+    vel_pub = node.create_publisher(TwistStamped, "/vehicle_velocity", sample_qos())
+    demand_pub = node.create_publisher(JointState, "/traction_demand", sample_qos())
     clock_pub = node.create_publisher(Clock, "/clock", 10)
     sub = node.create_subscription(JointState, "/torque_command", on_command, command_qos())
     matched: dict[str, dict[str, int]] = {}  # every joint's command writer has matched this reader

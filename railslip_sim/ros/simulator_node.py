@@ -51,7 +51,7 @@ from railslip_control.paths import config_dir
 from railslip_msgs_py.contract.parameters import BASE_PARAMS_FILE, validate
 from railslip_msgs_py.ros.parameters import declare_base, declare_table, descriptor
 from railslip_msgs_py.ros.node_main import run_node
-from railslip_msgs_py.ros.qos import command_qos, control_qos, output_qos
+from railslip_msgs_py.ros.qos import command_qos, output_qos, sample_qos
 from railslip_sim.plants.registry import plant_entry
 from railslip_sim.scenarios.loader import build_scenario, scenario_parameters, simulator_parameters
 
@@ -126,8 +126,8 @@ class SimulatorNode(Node):
         self.started_cpu = time.process_time()
         self.last_command_wall = time.monotonic()
 
-        qos = control_qos()
-        self.clock_pub = self._publisher(ClockMsg, C.CLOCK, 10)
+        qos = sample_qos()  # a recorder or evaluator that falls behind still gets every sample
+        self.clock_pub = self._publisher(ClockMsg, C.CLOCK, qos)
         self.wheel_pub = self._publisher(JointState, C.WHEEL_SPEED, qos)
         self.velocity_pub = self._publisher(TwistStamped, C.VEHICLE_VELOCITY, qos)
         self.accel_pub = self._publisher(AccelStamped, C.VEHICLE_ACCELERATION, qos)
@@ -404,7 +404,8 @@ class SimulatorNode(Node):
         """At the end of the scenario: wait (at most ``timeout_s`` per publisher) until every
         subscriber acknowledged the last samples, so that an evaluator or recorder on a loaded
         machine does not lose them when this process exits (the reliable writer dies with it)."""
-        for pub in (self.truth_pub, self.drive_pub, self.wheel_pub, self.slip_pub):
+        for pub in (self.truth_pub, self.drive_pub, self.wheel_pub, self.velocity_pub, self.accel_pub,
+                    self.current_pub, self.slip_pub, self.demand_pub, self.clock_pub):
             if pub is not None and pub.get_subscription_count():
                 pub.wait_for_all_acked(Duration(seconds=timeout_s))
 

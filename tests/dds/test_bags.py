@@ -14,6 +14,7 @@ import pytest
 import yaml
 from cases import CONFIG, REPO
 from ros_harness import LISTEN, RosHarness, next_domain_id
+from stalls import Staller
 
 from railslip_control.runtime.parameters import load_params_file
 from railslip_msgs_py.bag.mcap_bag import BagError, BagReader, BagWriter, count_by_topic, decoder
@@ -386,3 +387,31 @@ def test_recorded_publish_time_is_the_senders_and_log_time_the_receivers(recorde
     with open(run_dir / "bag" / "bag_0.mcap", "rb") as f:
         times = [(m.publish_time, m.log_time) for _, _, m in make_reader(f).iter_messages()]
     assert times and all(1.7e18 < p < r < p + 10**10 for p, r in times)
+
+
+def test_a_recorder_that_falls_behind_loses_nothing(tmp_path):
+    """The recorder stopped for 0.3 s again and again while the run goes on (lockstep is paced
+    by the controller, not by the recorder): every sample is still in the bag. With a writer
+    history of 10 on the sample topics a recorder more than 10 samples behind lost the oldest
+    (15 of 2 000 wheel_speed samples once under a CPU hog at load 9); they are written with
+    qos.sample_qos now, and the simulator waits for every topic's acknowledgements before it exits."""
+    doc = yaml.safe_load((CONFIG / "ep07_sec3.yaml").read_text())
+    steps = 1000
+    doc["/**"]["ros__parameters"]["duration_s"] = steps / 1000
+    scenario = tmp_path / "scenario.yaml"
+    scenario.write_text(yaml.safe_dump(doc))
+    procs = {}
+
+    def stall_the_recorder(running):
+        procs.update(running)
+        staller.start({"recorder": running["recorder"]})
+
+    staller = Staller(seed=3, stall_s=(0.3, 0.3), gap_s=(0.1, 0.1), first_after_s=0.0)
+    try:
+        run_ros(scenario, CONFIG / "ep07_theorem3.yaml", tmp_path / "run", domain_id=next_domain_id(),
+                on_running=stall_the_recorder)
+    finally:
+        staller.stop()
+    assert len(staller.stalls) >= 3 and set(procs) == {"controller", "simulator", "recorder"}
+    counts = count_by_topic(tmp_path / "run" / "bag")
+    assert {topic: counts[topic] for topic in SIM_TOPICS} == {topic: steps for topic in SIM_TOPICS}
