@@ -375,7 +375,8 @@ def validate(values: dict[str, Any], known_valid: Collection[str] = ()) -> list[
             current_map(merged)
             peak_seeking_settings(merged)  # its cross-checks (s_min < s_max), or a live update raised at the next step
             supervisor_settings(merged)
-            law_settings(merged)
+            if not registry.entry(merged["law"]).adaptive:  # an adaptive law's settings: build_settings' gains, above
+                law_settings(merged)
         except ValueError as exc:
             reasons.append(str(exc))
     return reasons
@@ -530,8 +531,9 @@ def law_settings(values: dict[str, Any], name: str | None = None):
 
 def make_law(values: dict[str, Any]):
     """A fresh law instance for a full set of parameter values."""
-    model, _, limits = build_settings(values)
-    return registry.entry(values["law"]).cls(model, law_settings(values), limits)
+    model, gains, limits = build_settings(values)
+    entry = registry.entry(values["law"])
+    return entry.cls(model, gains if entry.adaptive else law_settings(values), limits)  # law_settings' own choice
 
 
 def law_arguments(values: dict[str, Any]) -> tuple:
