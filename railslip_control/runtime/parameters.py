@@ -488,11 +488,12 @@ def peak_seeking_settings(values: dict[str, Any]) -> PeakSeekingSettings:
         f.name: float(values[f"peak_seeking.{f.name}"]) for f in fields(PeakSeekingSettings) if f.name != "mode"})
 
 
-def make_supervisor(values: dict[str, Any]) -> ReadhesionSupervisor:
+def make_supervisor(values: dict[str, Any], settings: tuple | None = None) -> ReadhesionSupervisor:
     """A fresh re-adhesion supervisor (hands s_d on unchanged unless ``supervisor.enabled``), with
-    the peak seeker in front of it when ``s_d_mode`` is peak_seeking."""
+    the peak seeker in front of it when ``s_d_mode`` is peak_seeking. ``settings``: the values'
+    ``build_settings(values)`` if the caller has it (frozen objects, shared; None builds them)."""
     ps = peak_seeking_settings(values)
-    model, gains, limits = build_settings(values)
+    model, gains, limits = build_settings(values) if settings is None else settings
     seeker = PeakSeeker(model, ps) if ps.mode == "peak_seeking" else None
     settings = supervisor_settings(values)
     hand_back = PeakSeeker(model, replace(ps, mode="peak_seeking")) if settings.hand_back == "peak_seeking" else None
@@ -500,9 +501,10 @@ def make_supervisor(values: dict[str, Any]) -> ReadhesionSupervisor:
                                 torque_max_nm=gains.gamma0 * limits.torque_max_nm)
 
 
-def make_estimator(values: dict[str, Any]) -> AxleEstimator:
-    """A fresh estimation stage (pass-through when ``estimator.type`` is none) for the values."""
-    model, _gains, limits = build_settings(values)
+def make_estimator(values: dict[str, Any], settings: tuple | None = None) -> AxleEstimator:
+    """A fresh estimation stage (pass-through when ``estimator.type`` is none) for the values.
+    ``settings``: as :func:`make_supervisor`'s."""
+    model, _gains, limits = build_settings(values) if settings is None else settings
     settings = estimator_settings(values)
     cls = OscillatorAxleEstimator if settings.type == KALMAN_OSCILLATOR else AxleEstimator
     return cls(model, settings, limits)
@@ -529,9 +531,9 @@ def law_settings(values: dict[str, Any], name: str | None = None):
     return entry.settings_cls(**given)
 
 
-def make_law(values: dict[str, Any]):
-    """A fresh law instance for a full set of parameter values."""
-    model, gains, limits = build_settings(values)
+def make_law(values: dict[str, Any], settings: tuple | None = None):
+    """A fresh law instance for a full set of parameter values. ``settings``: as :func:`make_supervisor`'s."""
+    model, gains, limits = build_settings(values) if settings is None else settings
     entry = registry.entry(values["law"])
     return entry.cls(model, gains if entry.adaptive else law_settings(values), limits)  # law_settings' own choice
 

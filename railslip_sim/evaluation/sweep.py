@@ -307,7 +307,7 @@ def _failure(exc: BaseException) -> tuple[None, str]:
 
 
 def _run_cases(cases) -> list[tuple[Any, str]]:
-    from railslip_control.runtime.parameters import make_estimator, make_law, make_supervisor
+    from railslip_control.runtime.parameters import build_settings, make_estimator, make_law, make_supervisor
     from railslip_sim.evaluation.suite import judge
     from railslip_sim.scenarios.runner import run_closed_loops
 
@@ -317,7 +317,9 @@ def _run_cases(cases) -> list[tuple[Any, str]]:
         started = time.perf_counter()
         try:
             values, cfg = configure(case)
-            objs = (cfg.make_plant(), make_law(values), make_estimator(values), make_supervisor(values))
+            built = build_settings(values)  # the law's, the estimator's and the supervisor's (frozen, shared)
+            objs = (cfg.make_plant(), make_law(values, built), make_estimator(values, built),
+                    make_supervisor(values, built))
         except Exception as exc:  # noqa: BLE001 - reported with its case
             out[i] = _failure(exc)
             continue
