@@ -341,8 +341,20 @@ def test_watchdog_ramps_torque_to_zero_when_the_simulator_dies(ros, tmp_path):
     seen = [(round(c[0] - killed, 3), c[1], c[2]) for c in ramp[:40]]  # (s after the kill, stamp, N m)
     assert zero_at - killed <= 0.1 + torque_at_kill / 100_000.0 + 0.6 + 0.01, seen
     assert all(b <= a for a, b in zip(magnitudes, magnitudes[1:])), seen
-    assert sum(0.0 < m < torque_at_kill for m in magnitudes) >= 2, seen  # ramped, not cut
     ros.spin_until(lambda: any("no wheel_speed" in d.message for d in ros.diagnostics), 3.0, "diagnosis")
+    # ramped, not cut: two steps or more between the last answer and 0 -- or, if the controller's
+    # own /diagnostics report a stall of its timer (``stalls``: end on the node clock, length in ns)
+    # that covers what was left of the ramp, one: a late tick ramps by the whole elapsed time, no
+    # further (seen once under a CPU hog: 58.4 -> 57.6 kN m, then a ~1 s stall, then 0)
+    reported = len(ros.diagnostics)
+    ros.spin_until(lambda: len(ros.diagnostics) > reported, 3.0, "diagnostics after the ramp")
+    stalls = [kv.value for d in ros.diagnostics[reported:] for kv in d.values if kv.key == "stalls"]
+    assert stalls, "no 'stalls' key in the controller's /diagnostics"
+    longest_s = max((int(item.split(":")[1]) * 1e-9 for value in stalls for item in value.split(";") if item),
+                    default=0.0)
+    before_zero = magnitudes[magnitudes.index(0.0) - 1]
+    steps = sum(0.0 < m < torque_at_kill for m in magnitudes)
+    assert steps >= 2 or (steps == 1 and before_zero <= 100_000.0 * (longest_s + 0.02)), (seen, stalls)
     assert ctl.poll() is None
 
 
