@@ -48,7 +48,7 @@ from railslip_msgs_py.gateways.can_codec import (
     SignalMap,
     load_dbc,
 )
-from railslip_msgs_py.ros.qos import control_qos, sample_qos
+from railslip_msgs_py.ros.qos import control_qos, sample_qos, use_shipped_dds_profile
 from railslip_msgs_py.ros.node_main import run_node
 from railslip_msgs_py.ros.parameters import declare_values
 
@@ -484,6 +484,7 @@ class CanGatewayNode(Node):
 
 
 def main(args: list[str] | None = None) -> int:
+    use_shipped_dds_profile()  # before the participant exists: Fast DDS reads it then
     rclpy.init(args=args)
     return run_node(GP.CAN_GATEWAY_NODE, CanGatewayNode, close=CanGatewayNode.close)
 

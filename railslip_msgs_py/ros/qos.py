@@ -1,7 +1,11 @@
 # SPDX-License-Identifier: Apache-2.0
-"""The QoS of the contract's control-loop topics (the one part of the contract that needs rclpy)."""
+"""The QoS of the contract's control-loop topics (the one part of the contract that needs rclpy), and
+the one Fast DDS default railslip's nodes change (:func:`use_shipped_dds_profile`)."""
 
 from __future__ import annotations
+
+import os
+from pathlib import Path
 
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
@@ -49,3 +53,30 @@ def sample_qos(reliability: str = "reliable") -> QoSProfile:
 def output_qos() -> QoSProfile:
     """ground_truth, controller_state: the control QoS with a history of OUTPUT_DEPTH (see there)."""
     return control_qos(depth=OUTPUT_DEPTH)
+
+
+# -- the RMW's own defaults ----------------------------------------------------------------------
+PROFILE_VARIABLES = ("FASTRTPS_DEFAULT_PROFILES_FILE", "FASTDDS_DEFAULT_PROFILES_FILE")
+
+
+def shipped_dds_profile() -> Path:
+    """config/dds/fastdds_profiles.xml: a reliable writer's heartbeat every 100 ms, not 3 s (the
+    file says why)."""
+    from railslip_control.paths import config_dir
+
+    return config_dir() / "dds" / "fastdds_profiles.xml"
+
+
+def use_shipped_dds_profile(env=None) -> Path | None:
+    """Before ``rclpy.init``: point Fast DDS at :func:`shipped_dds_profile` unless the user named a
+    profile file of their own (either variable) or chose another RMW (``RMW_IMPLEMENTATION`` not
+    rmw_fastrtps_*). Returns the file now in use through ``env`` (default ``os.environ``), or None
+    if it was left alone. A process's DDS participant reads the variable when it is created: a
+    child process inherits it."""
+    env = os.environ if env is None else env
+    rmw = env.get("RMW_IMPLEMENTATION", "")
+    if any(env.get(name) for name in PROFILE_VARIABLES) or (rmw and not rmw.startswith("rmw_fastrtps")):
+        return None
+    path = shipped_dds_profile()
+    env["FASTRTPS_DEFAULT_PROFILES_FILE"] = str(path)
+    return path

@@ -51,7 +51,7 @@ from railslip_control.paths import config_dir
 from railslip_msgs_py.contract.parameters import BASE_PARAMS_FILE, validate
 from railslip_msgs_py.ros.parameters import declare_base, declare_table, descriptor
 from railslip_msgs_py.ros.node_main import run_node
-from railslip_msgs_py.ros.qos import command_qos, output_qos, sample_qos
+from railslip_msgs_py.ros.qos import command_qos, output_qos, sample_qos, use_shipped_dds_profile
 from railslip_sim.plants.registry import plant_entry
 from railslip_sim.scenarios.loader import build_scenario, scenario_parameters, simulator_parameters
 
@@ -400,14 +400,28 @@ class SimulatorNode(Node):
             self.log_progress()
             hot.run_until(next_ns)  # serve commands until the next tick
 
-    def flush(self, timeout_s: float = 2.0) -> None:
-        """At the end of the scenario: wait (at most ``timeout_s`` per publisher) until every
-        subscriber acknowledged the last samples, so that an evaluator or recorder on a loaded
-        machine does not lose them when this process exits (the reliable writer dies with it)."""
-        for pub in (self.truth_pub, self.drive_pub, self.wheel_pub, self.velocity_pub, self.accel_pub,
-                    self.current_pub, self.slip_pub, self.demand_pub, self.clock_pub):
+    def flush(self, timeout_s: float = 10.0) -> None:
+        """At the end of the scenario: wait (at most ``timeout_s`` in all) until every subscriber
+        acknowledged the last samples, so that an evaluator or recorder on a loaded machine does not
+        lose them when this process exits (the reliable writer dies with it). A reader that lost
+        samples in the transport gets them again on the writer's next heartbeat (100 ms with
+        config/dds/fastdds_profiles.xml, 3 s with Fast DDS's own default). What is not acknowledged
+        by then is named in a warning, not dropped in silence."""
+        deadline = time.monotonic() + timeout_s
+        waiting = []
+        for name, pub in (("ground_truth", self.truth_pub), ("drive_state", self.drive_pub),
+                          ("wheel_speed", self.wheel_pub), ("vehicle_velocity", self.velocity_pub),
+                          ("vehicle_acceleration", self.accel_pub), ("motor_current", self.current_pub),
+                          ("desired_slip", self.slip_pub), ("traction_demand", self.demand_pub),
+                          ("clock", self.clock_pub)):
             if pub is not None and pub.get_subscription_count():
-                pub.wait_for_all_acked(Duration(seconds=timeout_s))
+                left = max(0.0, deadline - time.monotonic())
+                if not pub.wait_for_all_acked(Duration(nanoseconds=int(left * 1e9))):
+                    waiting.append(name)
+        if waiting:
+            self.get_logger().warning(
+                f"exiting with samples not acknowledged after {timeout_s:g} s on {', '.join(waiting)}: "
+                "a subscriber (recorder, evaluator) may miss the last of them")
 
     def subscribers_present(self) -> bool:
         """Both modes start once a controller subscribes to the sensor topics (and, if asked, an
@@ -423,6 +437,7 @@ class SimulatorNode(Node):
 
 
 def main(args: list[str] | None = None) -> int:
+    use_shipped_dds_profile()  # before the participant exists: Fast DDS reads it then
     rclpy.init(args=args)
     return run_node("railslip_simulator", SimulatorNode, spin=_run)
 
