@@ -222,7 +222,11 @@ def run_ros(scenario_path: Path, controller_path: Path, run_dir: Path, mode: str
                 progress(1.0)
     finally:
         for proc in reversed(procs):  # simulator, controller, then the recorder: it sees the last messages
-            stop(proc)
+            # the recorder drains for up to DRAIN_MAX_S after the signal: killed sooner, its bag had
+            # no summary (a recorder stopped 75 % of the time under a CPU hog, seen in the tests)
+            from railslip_msgs_py.ros.recorder_node import DRAIN_MAX_S
+
+            stop(proc, DRAIN_MAX_S + 5.0 if record and proc is procs[0] else 5.0)
         monitor.close()
     traces = monitor.assembler.traces()
     return traces, run_metrics(traces, transient_s)
