@@ -515,7 +515,19 @@ def main() -> int:
                         "interleaved (every other pass in reverse order)")
     parser.add_argument("--realtime-trace", default="", help="a folder: trace the real-time runs "
                         "(tests/bench/realtime_trace.py, realtime_floor.py --trace) and print where the misses are")
+    parser.add_argument("--heartbeat-ms", type=int, default=0, help="every process of the run gets Fast DDS's writer "
+                        "heartbeat at this period: a copy of config/dds/fastdds_profiles.xml with it (0: the shipped file)")
     args = parser.parse_args()
+    if args.heartbeat_ms:
+        from railslip_msgs_py.ros.qos import shipped_dds_profile
+
+        sec, ms = divmod(args.heartbeat_ms, 1000)
+        text = re.sub(r"<sec>\d+</sec>(\s*)<nanosec>\d+</nanosec>", rf"<sec>{sec}</sec>\g<1><nanosec>{ms * 1_000_000}</nanosec>",
+                      shipped_dds_profile().read_text())
+        profile = Path(tempfile.mkdtemp()) / f"heartbeat_{args.heartbeat_ms}ms.xml"
+        profile.write_text(text)
+        os.environ["FASTRTPS_DEFAULT_PROFILES_FILE"] = str(profile)  # before this process's own rclpy.init
+        print(f"Fast DDS writer heartbeat {args.heartbeat_ms} ms ({profile})", flush=True)
     first, last = (int(x) for x in args.domains.split("-"))
     domains = iter([first + (i % (last - first + 1)) for i in range(10_000)])
     os.environ["RAILSLIP_TEST_DOMAINS"] = args.domains
