@@ -3,7 +3,8 @@
 # supervisor on (railslip_control/supervision/readhesion.py; it glides the reference down from the slip's
 # peak after a trip, once its landing prediction (supervisor.landing_lag_s = the drive's tau) says a full
 # torque from now ends the wheel's fall near the recovery reference;
-# it hands back through the peak seeker and ramps back to s_d when the rail gets better).
+# it hands back through the peak seeker, first climbing to 0.85 x its two-point s_max estimate
+# (supervisor.peak_estimate_fraction), and ramps back to s_d when the rail gets better).
 # Beyond the paper: docs/adhesion_loss.md.
 # The gains are those of the base file ep07_controller.yaml (Gamma [30, 3, 3], tau_0 = 0.2 s, for a
 # tau = 0.3 s drive) and there is no estimation stage: not ep07_theorem3.yaml's Gamma(c_mu) 45 and
@@ -16,4 +17,4 @@
     gains: {filter_rate_margin: 0.7}
     supervisor: {enabled: true, glide_rate_1_s: 10.0, hold_s: 0.1, hand_back: peak_seeking, rail_return_margin: 0.02,
                  recovery_fraction: 0.55,
-                 landing_lag_s: 0.3}
+                 landing_lag_s: 0.3, peak_estimate_fraction: 0.85}

@@ -3,7 +3,8 @@
 # supervisor on (railslip_control/supervision/readhesion.py; it glides the reference down from the slip's
 # peak after a trip, once its landing prediction (supervisor.landing_lag_s = the drive's tau) says a full
 # torque from now ends the wheel's fall near the recovery reference,
-# and hands back through the peak seeker). Beyond the paper: docs/adhesion_loss.md.
+# and hands back through the peak seeker, first climbing to 0.85 x its two-point s_max estimate
+# (supervisor.peak_estimate_fraction)). Beyond the paper: docs/adhesion_loss.md.
 # Gains: ep07_controller.yaml's (tau = 0.3 s drive, tau_0 = 0.2 s, no estimator) with Gamma (0.3, 0.02, 0.02):
 # with Gamma(c_mu) 0.2 the Sec. 3 run had RMS 0.00053, with 0.3 it has 0.00038 (target 0.0005).
 /**:
@@ -17,4 +18,4 @@
       filter_rate_margin: 0.7
     supervisor: {enabled: true, glide_rate_1_s: 10.0, hold_s: 0.1, hand_back: peak_seeking, rail_return_margin: 0.02,
                  recovery_fraction: 0.55,
-                 landing_lag_s: 0.3}
+                 landing_lag_s: 0.3, peak_estimate_fraction: 0.85}

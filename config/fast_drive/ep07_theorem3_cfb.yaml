@@ -13,4 +13,4 @@
     gains: {filter_rate_margin: 1.0, tau0_s: 0.033}
     supervisor: {enabled: true, glide_rate_1_s: 60.0, hold_s: 0.1, hand_back: peak_seeking, rail_return_margin: 0.02,
                  recovery_fraction: 0.55,
-                 landing_lag_s: 0.05}
+                 landing_lag_s: 0.05, peak_estimate_fraction: 0.85}

@@ -213,6 +213,9 @@ CONTROLLER_PARAMETERS: tuple[ParamSpec, ...] = (
        "landing_margin of the recovery reference; 0: glide as soon as the slip turns", lo=0.0, hi=10.0),
     _p("supervisor.landing_margin", _S.landing_margin, "-", "how far beyond the recovery reference the "
        "predicted end of the fall may be", lo=0.0, hi=1.0),
+    _p("supervisor.peak_estimate_fraction", _S.peak_estimate_fraction, "-", "hand-back seeking climbs first, at "
+       "ramp_rate_1_s, to this fraction of s_max estimated from the fall's and the hold's forces; 0: off",
+       lo=0.0, hi=1.0),
     # -- automatic s_d (railslip_control.estimation.adhesion_observer, docs/adhesion_loss.md; beyond the paper)
     _p("s_d_mode", _PS.mode, "-", "fixed: track s_d; peak_seeking: move it to the peak of the estimated mu(s)",
        choices=S_D_MODES),

@@ -44,6 +44,16 @@ wheel re-adhered, and the wheel crashed through the peak to a slip near 0 and wa
 lagging torque; a later release costs a little descent speed but lands with more torque.
 Beyond the paper; off unless configured.
 
+Peak estimate (``peak_estimate_fraction`` f > 0, needs the landing prediction; 0: off): the
+seeker's slope estimate is slow to move off the recovery reference (the normal force's
+oscillation is larger in mu_hat than the dither's effect), so on a rail whose peak is well above
+r_rec the hand-back sat at r_rec for ~0.3 s. The supervisor estimates the new curve's s_max from
+two points of the recovery it has just seen, both from the torque balance (1): the fall (each
+sample the landing prediction sees, F_a |s| -> 2 N mu_max s_max far up the falling side) and the
+hold (the mean force at r_rec), :func:`two_point_peak`. Seeking then first climbs at
+``ramp_rate_1_s`` to f times that estimate (at most |s_d|), if that is more than ``settle_band``
+above the reference, and seeks from there. Beyond the paper; off unless configured.
+
 Trip (macro-slip), in traction and braking alike (signs by sign(s_d)): the slip is beyond the
 reference by more than ``slip_margin`` and still growing faster than ``slip_rate_threshold_1_s``,
 or beyond it by more than ``slip_excess`` whatever its rate; either condition must hold for
@@ -78,6 +88,18 @@ LANDING_STEP_S = 0.002  # Euler step of the landing prediction [s]
 LANDING_HORIZON_S = 0.8  # how far ahead it looks [s]
 
 
+def two_point_peak(fall_force_slip_n: float, hold_force_n: float, hold_slip: float) -> float:
+    """s_max of a curve (59), F = 2 N mu_max s_max s / (s_max^2 + s^2), from two points: far up the
+    falling side F s -> 2 N mu_max s_max whatever s_max is, so the fall's F |s| = q gives
+    2 N mu_max s_max; the force F_0 held at the slip s_0 then gives s_max^2 = q s_0 / F_0 - s_0^2.
+    From exact forces it is never above the true s_max (q is short of its limit by the factor
+    s^2 / (s_max^2 + s^2)); nan where the points do not describe a peak above 0."""
+    if not (fall_force_slip_n > 0.0 and hold_force_n > 0.0 and hold_slip > 0.0):
+        return math.nan
+    sq = fall_force_slip_n * hold_slip / hold_force_n - hold_slip * hold_slip
+    return math.sqrt(sq) if sq > 0.0 else math.nan
+
+
 @dataclass(frozen=True)
 class SupervisorSettings:
     """See the module docstring. Slips are dimensionless, rates in 1/s, times in s."""
@@ -96,6 +118,7 @@ class SupervisorSettings:
     rail_return_margin: float = 0.0
     landing_lag_s: float = 0.0  # the drive's torque lag tau for the landing prediction [s]; 0: glide at the turn
     landing_margin: float = 0.2  # the predicted stop may be this far beyond the recovery reference [-]
+    peak_estimate_fraction: float = 0.0  # seeking starts at this fraction of the two-point s_max estimate; 0: off
 
     def __post_init__(self) -> None:
         if self.hand_back not in HAND_BACKS:
@@ -104,9 +127,11 @@ class SupervisorSettings:
         check_positive(self, ("slip_margin", "slip_rate_threshold_1_s", "slip_excess", "recovery_fraction",
                               "settle_band", "ramp_rate_1_s"))
         check_positive(self, ("persistence_s", "hold_s", "glide_rate_1_s", "rail_return_margin",
-                              "landing_lag_s", "landing_margin"), allow_zero=True)
+                              "landing_lag_s", "landing_margin", "peak_estimate_fraction"), allow_zero=True)
         if self.recovery_fraction > 1.0:
             raise ValueError("SupervisorSettings.recovery_fraction must be <= 1")
+        if self.peak_estimate_fraction > 1.0:
+            raise ValueError("SupervisorSettings.peak_estimate_fraction must be <= 1")
 
 
 class ReadhesionSupervisor:
@@ -143,6 +168,9 @@ class ReadhesionSupervisor:
         self._gliding = False
         self._better_s = 0.0
         self._armed_s = 0.0
+        self._fall = [0.0, 0]  # sum of the fall's F_a |s| (two-point peak estimate) and its count
+        self._hold = [0.0, 0.0, 0]  # sum of the hold's F_a, of its |s| and the count
+        self._climb_to = math.nan
 
     @property
     def state_code(self) -> float:
@@ -191,6 +219,8 @@ class ReadhesionSupervisor:
         force_scale = (torque_nm - c * omega_rad_s - j * v * s_rate_1_s / r) / r / mu_now
         if not force_scale > 0.0:  # F_a against the slip's sign: the inputs are not a wheel on a rail
             return math.nan
+        self._fall[0] += force_scale * mu_now * abs(s)
+        self._fall[1] += 1
         target, h = sign * self.torque_max_nm, LANDING_STEP_S
         omega, torque, slip = omega_rad_s, torque_nm, s
         for _ in range(int(LANDING_HORIZON_S / h)):
@@ -201,6 +231,24 @@ class ReadhesionSupervisor:
             omega += h * accel
             torque += h * (target - torque) / tau
         return slip
+
+    def _balance_force(self, s: float, s_rate_1_s: float, omega_rad_s: float, torque_nm: float) -> float:
+        """|F_a| from the torque balance (1) (as in :meth:`landing_stop`); nan where it cannot be had."""
+        m = self.model
+        if m is None or not (math.isfinite(omega_rad_s) and math.isfinite(torque_nm) and s > -1.0):
+            return math.nan
+        r = m.wheel_radius_m
+        v = omega_rad_s * r / (1.0 + s)
+        return abs(torque_nm - m.friction_coeff_nm_s_rad * omega_rad_s - m.wheel_inertia_kg_m2 * v * s_rate_1_s / r) / r
+
+    def peak_estimate(self) -> float:
+        """The new curve's s_max by :func:`two_point_peak` from this recovery's fall (the mean of
+        F_a |s| over the samples the landing prediction saw) and hold (the mean force and |slip|);
+        nan without both."""
+        if self._fall[1] == 0 or self._hold[2] == 0:
+            return math.nan
+        return two_point_peak(self._fall[0] / self._fall[1], self._hold[0] / self._hold[2],
+                              self._hold[1] / self._hold[2])
 
     def _may_land(self, s: float, s_rate_1_s: float, omega_rad_s: float, torque_nm: float, sign: float) -> bool:
         """The glide may start: no landing prediction is configured or possible, or it says the fall
@@ -232,6 +280,7 @@ class ReadhesionSupervisor:
             self._suspect_s = 0.0
             self._gliding = False
             self._armed_s = self._better_s = 0.0
+            self._fall, self._hold, self._climb_to = [0.0, 0], [0.0, 0.0, 0], math.nan
         if self.state == NORMAL:
             return s_d, s_d_rate_1_s
         if self.state == RECOVERING:
@@ -253,11 +302,20 @@ class ReadhesionSupervisor:
                 self.hand_back_seeker.reset()
         if self.state == HOLDING:
             self._left_s -= dt_s
+            if st.peak_estimate_fraction > 0.0:
+                f = self._balance_force(s, s_rate_1_s, omega_rad_s, torque_nm)
+                if math.isfinite(f):
+                    self._hold[0] += f
+                    self._hold[1] += abs(s)
+                    self._hold[2] += 1
             if self._left_s <= 0.0:
                 self.state = RAMPING
                 if st.hand_back == HAND_BACK_PEAK_SEEKING:
                     self.state = SEEKING
                     self.hand_back_seeker.start(self.reference)
+                    if st.peak_estimate_fraction > 0.0:  # climb only to a peak clearly above the reference
+                        to = min(st.peak_estimate_fraction * self.peak_estimate(), abs(s_d))
+                        self._climb_to = to if to > abs(self.reference) + st.settle_band else math.nan
             return self.reference, 0.0
         if self.state == SEEKING:  # the seeker climbs to the peak; near s_d the ramp takes over
             seeker = self.hand_back_seeker
@@ -269,6 +327,13 @@ class ReadhesionSupervisor:
                 seeker.start(self.reference)
                 return self.reference, 0.0
             else:
+                if self._climb_to > seeker.s_star:  # climb at the ramp's rate to the estimated peak's fraction
+                    step = min(st.ramp_rate_1_s * dt_s, self._climb_to - seeker.s_star)
+                    seeker.s_star += step
+                    ref += sign * step
+                    rate += sign * step / dt_s
+                else:
+                    self._climb_to = math.nan
                 self.reference = ref
                 if seeker.s_star < abs(s_d) - st.settle_band:
                     return ref, rate

@@ -16,8 +16,10 @@ from railslip_control.supervision.readhesion import (
     OFF,
     RAMPING,
     RECOVERING,
+    SEEKING,
     ReadhesionSupervisor,
     SupervisorSettings,
+    two_point_peak,
 )
 
 DT = 1e-3
@@ -293,3 +295,65 @@ def test_the_core_hands_the_braking_safety_the_measured_wheel_speed():
     out = feed(100, 0.3 * 10.0 / 0.625)
     assert core.estimator.omega_rad_s > 15.0  # the estimate did not follow
     assert out[-1].command_nm == pytest.approx(80_000.0) and core.law.lock_release
+
+
+def _force_59(n: float, mu_max: float, s_max: float, s: float) -> float:
+    return 2.0 * n * mu_max * s_max * s / (s_max * s_max + s * s)
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.floats(0.05, 0.34), st.floats(0.04, 0.15), st.floats(0.5, 1.4), st.floats(0.03, 0.07))
+def test_the_two_point_peak_of_a_curve_59_is_its_s_max_from_below(mu_max, s_max, s_fall, s_hold):
+    """From exact forces of (59) at a slip far up the falling side and at the held slip: within 5 %
+    of s_max and never above it (the fall's F s is short of 2 N mu_max s_max by s^2 / (s_max^2 + s^2))."""
+    n = 98_000.0
+    est = two_point_peak(_force_59(n, mu_max, s_max, s_fall) * s_fall, _force_59(n, mu_max, s_max, s_hold), s_hold)
+    assert est <= s_max * (1.0 + 1e-12) and est == pytest.approx(s_max, rel=0.05)
+
+
+def test_the_two_point_peak_refuses_points_that_describe_no_peak():
+    assert math.isnan(two_point_peak(0.0, 1_000.0, 0.05))
+    assert math.isnan(two_point_peak(1_000.0, -5.0, 0.05))
+    assert math.isnan(two_point_peak(100.0, 1e6, 0.05))  # q s_0 / F_0 below s_0^2: no real s_max
+
+
+def test_the_hand_back_climbs_first_to_the_estimated_peak():
+    """A recovery on the nominal wheel (R 0.625 m, J 60 kg m^2, c 24 N m s/rad) and a curve (59) with
+    mu_max 0.12, s_max 0.096: the fall's forces (landing prediction) and the hold's give s_max, and
+    seeking starts with a climb at ramp_rate_1_s to f s_max (0.85 x 0.096 = 0.082); with f = 0 the
+    seeker starts at the recovery reference 0.055 and has not moved by 0.02 in the same 50 ms."""
+    from railslip_control.estimation.adhesion_observer import PeakSeeker
+    from railslip_control.models.nominal_models import NominalModel
+
+    model = NominalModel()
+    r, j, c, v, n = model.wheel_radius_m, model.wheel_inertia_kg_m2, model.friction_coeff_nm_s_rad, 10.0, 98_000.0
+    climbed = {}
+    for f in (0.85, 0.0):
+        settings_ = SupervisorSettings(enabled=True, recovery_fraction=0.55, hold_s=0.1, hand_back="peak_seeking",
+                                       glide_rate_1_s=10.0, landing_lag_s=0.3, ramp_rate_1_s=0.3,
+                                       peak_estimate_fraction=f)
+        ps = P.peak_seeking_settings({**P.defaults(), "s_d_mode": "peak_seeking"})
+        sup = ReadhesionSupervisor(settings_, hand_back_seeker=PeakSeeker(model, ps), model=model,
+                                   torque_max_nm=80_000.0)
+
+        def torque(s, rate):  # the torque whose balance (1) gives the (59) force at slip s, slip rate rate
+            return r * _force_59(n, 0.12, 0.096, s) + c * (1.0 + s) * v / r + j * v * rate / r
+
+        for s in [0.1 + 0.05 * k for k in range(20)]:  # a spin to 1.05: trips
+            sup.step(s, 50.0, 0.1, 0.0, DT, omega_rad_s=(1.0 + s) * v / r, torque_nm=torque(s, 50.0))
+        assert sup.state == RECOVERING
+        s = 1.05
+        while sup.state == RECOVERING:  # the fall back at -10/s
+            s -= 10.0 * DT
+            sup.step(s, -10.0, 0.1, 0.0, DT, omega_rad_s=(1.0 + s) * v / r, torque_nm=torque(s, -10.0))
+        assert sup.state == HOLDING and sup._fall[1] > 0
+        while sup.state == HOLDING:
+            sup.step(0.055, 0.0, 0.1, 0.0, DT, omega_rad_s=1.055 * v / r, torque_nm=torque(0.055, 0.0))
+        assert sup.state == SEEKING
+        if f:
+            assert 0.096 * 0.95 < sup.peak_estimate() < 0.096  # from below: the fall seen from slip 1.04 to 0.47
+        for _ in range(50):
+            ref, _rate = sup.step(0.055, 0.0, 0.1, 0.0, DT, omega_rad_s=1.055 * v / r, torque_nm=torque(0.055, 0.0))
+        climbed[f] = sup.hand_back_seeker.s_star
+    assert climbed[0.85] == pytest.approx(0.055 + 0.3 * 0.05, abs=1e-3)  # at the ramp's rate, still climbing
+    assert abs(climbed[0.0] - 0.055) < 0.02
