@@ -44,13 +44,14 @@ wheel re-adhered, and the wheel crashed through the peak to a slip near 0 and wa
 lagging torque; a later release costs a little descent speed but lands with more torque.
 Beyond the paper; off unless configured.
 
-Peak estimate (``peak_estimate_fraction`` f > 0, needs the landing prediction; 0: off): the
+Peak estimate (``peak_estimate_fraction`` f > 0; 0: off): the
 seeker's slope estimate is slow to move off the recovery reference (the normal force's
 oscillation is larger in mu_hat than the dither's effect), so on a rail whose peak is well above
 r_rec the hand-back sat at r_rec for ~0.3 s. The supervisor estimates the new curve's s_max from
-two points of the recovery it has just seen, both from the torque balance (1): the fall (each
-sample the landing prediction sees, F_a |s| -> 2 N mu_max s_max far up the falling side) and the
-hold (the mean force at r_rec), :func:`two_point_peak`. Seeking then first climbs at
+two points of the recovery it has just seen, both from the torque balance (1) as the landing
+prediction computes it: the excursion (the mean of F_a |s| over its samples beyond
+``PEAK_FALL_SLIP`` while recovering; F_a s -> 2 N mu_max s_max far up the falling side) and the
+hold (the mean force and slip), :func:`two_point_peak`. Seeking then first climbs at
 ``ramp_rate_1_s`` to f times that estimate (at most |s_d|), if that is more than ``settle_band``
 above the reference, and seeks from there. Beyond the paper; off unless configured.
 
@@ -86,6 +87,7 @@ HAND_BACKS = (HAND_BACK_RAMP, HAND_BACK_PEAK_SEEKING)
 RAIL_RETURN_ARM_S = 0.05  # s near the held/sought reference before a shortfall counts as a better rail
 LANDING_STEP_S = 0.002  # Euler step of the landing prediction [s]
 LANDING_HORIZON_S = 0.8  # how far ahead it looks [s]
+PEAK_FALL_SLIP = 0.4  # the peak estimate's far point: samples of the excursion beyond this slip [-]
 
 
 def two_point_peak(fall_force_slip_n: float, hold_force_n: float, hold_slip: float) -> float:
@@ -168,7 +170,7 @@ class ReadhesionSupervisor:
         self._gliding = False
         self._better_s = 0.0
         self._armed_s = 0.0
-        self._fall = [0.0, 0]  # sum of the fall's F_a |s| (two-point peak estimate) and its count
+        self._fall = [0.0, 0]  # sum of the excursion's F_a |s| beyond PEAK_FALL_SLIP (peak estimate), count
         self._hold = [0.0, 0.0, 0]  # sum of the hold's F_a, of its |s| and the count
         self._climb_to = math.nan
 
@@ -219,8 +221,6 @@ class ReadhesionSupervisor:
         force_scale = (torque_nm - c * omega_rad_s - j * v * s_rate_1_s / r) / r / mu_now
         if not force_scale > 0.0:  # F_a against the slip's sign: the inputs are not a wheel on a rail
             return math.nan
-        self._fall[0] += force_scale * mu_now * abs(s)
-        self._fall[1] += 1
         target, h = sign * self.torque_max_nm, LANDING_STEP_S
         omega, torque, slip = omega_rad_s, torque_nm, s
         for _ in range(int(LANDING_HORIZON_S / h)):
@@ -242,9 +242,8 @@ class ReadhesionSupervisor:
         return abs(torque_nm - m.friction_coeff_nm_s_rad * omega_rad_s - m.wheel_inertia_kg_m2 * v * s_rate_1_s / r) / r
 
     def peak_estimate(self) -> float:
-        """The new curve's s_max by :func:`two_point_peak` from this recovery's fall (the mean of
-        F_a |s| over the samples the landing prediction saw) and hold (the mean force and |slip|);
-        nan without both."""
+        """The new curve's s_max by :func:`two_point_peak` from this recovery's excursion (the mean of
+        F_a |s| beyond ``PEAK_FALL_SLIP``) and hold (the mean force and |slip|); nan without both."""
         if self._fall[1] == 0 or self._hold[2] == 0:
             return math.nan
         return two_point_peak(self._fall[0] / self._fall[1], self._hold[0] / self._hold[2],
@@ -275,15 +274,22 @@ class ReadhesionSupervisor:
         if why:
             if self.state in (NORMAL, RAMPING, HOLDING, SEEKING):
                 self.trips += 1
+            if self.state != RECOVERING:  # a new excursion (a re-trip while recovering keeps its far point)
+                self._fall = [0.0, 0]
             self.state, self.reason = RECOVERING, why
             self.reference = self._target = sign * st.recovery_fraction * abs(s_d)
             self._suspect_s = 0.0
             self._gliding = False
             self._armed_s = self._better_s = 0.0
-            self._fall, self._hold, self._climb_to = [0.0, 0], [0.0, 0.0, 0], math.nan
+            self._hold, self._climb_to = [0.0, 0.0, 0], math.nan
         if self.state == NORMAL:
             return s_d, s_d_rate_1_s
         if self.state == RECOVERING:
+            if st.peak_estimate_fraction > 0.0 and sign * s > PEAK_FALL_SLIP:  # the far point of the estimate
+                f = self._balance_force(s, s_rate_1_s, omega_rad_s, torque_nm)
+                if math.isfinite(f):
+                    self._fall[0] += f * abs(s)
+                    self._fall[1] += 1
             rate = 0.0
             if st.glide_rate_1_s > 0.0:  # glide down from the slip's peak (module docstring)
                 if (not self._gliding and sign * s_rate_1_s < 0.0 and sign * (s - self._target) > st.settle_band
@@ -313,9 +319,9 @@ class ReadhesionSupervisor:
                 if st.hand_back == HAND_BACK_PEAK_SEEKING:
                     self.state = SEEKING
                     self.hand_back_seeker.start(self.reference)
-                    if st.peak_estimate_fraction > 0.0:  # climb only to a peak clearly above the reference
+                    if st.peak_estimate_fraction > 0.0:
                         to = min(st.peak_estimate_fraction * self.peak_estimate(), abs(s_d))
-                        self._climb_to = to if to > abs(self.reference) + st.settle_band else math.nan
+                        self._climb_to = to if to > abs(self.reference) + st.settle_band else math.nan  # clearly above
             return self.reference, 0.0
         if self.state == SEEKING:  # the seeker climbs to the peak; near s_d the ramp takes over
             seeker = self.hand_back_seeker

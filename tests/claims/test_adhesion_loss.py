@@ -51,19 +51,19 @@ def test_after_a_drop_the_saturation_aware_law_with_the_supervisor_leaves_the_re
 
 
 def test_the_landing_prediction_lifts_the_run_on_the_kept_drop():
-    """mu_max 0.34 -> 0.20 (s_max kept) at 2.5 s, dry at 3.5 s: with the landing prediction the glide
-    releases the cut only once a full torque from now would end the wheel's fall near the recovery
-    reference, the wheel no longer crashes through the peak to a slip near 0 with its torque still
-    near the bottom, and the run uses >= 96 % of the adhesion (the target; 96.5 % with the peak
-    estimate's climb, 96.1 % before it), the drop second >= 81 % (81.3 %; 78.6 %), saturated <= 30 %
-    (29.7 %; 28.8 %). Without it (landing_lag_s 0, the former glide at the slip's turn, which also
-    leaves the peak estimate without the fall's points): 95.8 %, 76.1 %, 31.0 %."""
-    aware, _ = _run("theorem3_cfb", LOSS / "drop_020_kept.yaml")
-    before, _ = _run("theorem3_cfb", LOSS / "drop_020_kept.yaml", {"supervisor.landing_lag_s": 0.0})
+    """mu_max 0.34 -> 0.20 (s_max kept) at 2.5 s, dry at 3.5 s, both without the peak estimate (next
+    test): with the landing prediction the glide releases the cut only once a full torque from now
+    would end the wheel's fall near the recovery reference, the wheel no longer crashes through the
+    peak to a slip near 0 with its torque still near the bottom, and the run uses >= 96 % of the
+    adhesion (the target; 96.1 %), the drop second >= 78 % (78.6 %), saturated <= 30 % (28.8 %).
+    Without it (landing_lag_s 0, the former glide at the slip's turn): 95.8 %, 76.1 %, 31.0 %."""
+    off = {"supervisor.peak_estimate_fraction": 0.0}
+    aware, _ = _run("theorem3_cfb", LOSS / "drop_020_kept.yaml", off)
+    before, _ = _run("theorem3_cfb", LOSS / "drop_020_kept.yaml", {**off, "supervisor.landing_lag_s": 0.0})
     a = drop_figures(aware, 2.5, 80_000.0)
     b = drop_figures(before, 2.5, 80_000.0)
-    assert a.utilisation_run >= 0.964 > 0.96 > b.utilisation_run
-    assert a.utilisation_drop_second >= 0.81 > b.utilisation_drop_second
+    assert a.utilisation_run >= 0.96 > b.utilisation_run
+    assert a.utilisation_drop_second >= 0.78 > b.utilisation_drop_second
     assert a.saturated_drop_second <= 0.3 < b.saturated_drop_second
 
 
@@ -71,11 +71,15 @@ def test_the_peak_estimate_lifts_the_kept_012_drop_to_the_target_and_leaves_the_
     """mu_max 0.34 -> 0.12 with s_max kept (0.096) at 2.5 s, dry at 3.5 s: the hand-back seeker sat at
     the recovery reference 0.055 for ~0.3 s (its slope estimate does not leave it sooner), using 86 %
     of the wet rail; with supervisor.peak_estimate_fraction 0.85 (shipped) it first climbs to 0.85 x
-    the two-point s_max estimate (0.107 here, from the fall's and the hold's forces; the normal
+    the two-point s_max estimate (0.108 here, from the fall's and the hold's forces; the normal
     force's oscillation puts it 11 % high), so the run reaches >= 96 % (the target; 96.25 %, before
     95.89 %) and the drop second >= 77 % (77.2 %, before 73.3 %), saturated <= 40 % (31.0 %), settled
-    on the reference within 0.6 s. On the moved 0.20 drop (s_max 0.06) the estimate (0.068) is not
-    clearly above the reference: the run is the same to the bit."""
+    on the reference within 0.6 s; on the kept 0.20 drop the run 96.1 -> 96.5 %, the drop second
+    78.6 -> 81.3 %. On the moved 0.20 drop (s_max 0.06) the estimate (0.068) is not clearly above
+    the reference: the run is the same to the bit."""
+    kept20 = drop_figures(_run("theorem3_cfb", LOSS / "drop_020_kept.yaml")[0], 2.5, 80_000.0)
+    assert kept20.utilisation_run >= 0.964 and kept20.utilisation_drop_second >= 0.81
+    assert kept20.saturated_drop_second <= 0.3
     kept, sup = _run("theorem3_cfb", LOSS / "drop_012_kept.yaml")
     before, _ = _run("theorem3_cfb", LOSS / "drop_012_kept.yaml", {"supervisor.peak_estimate_fraction": 0.0})
     a = drop_figures(kept, 2.5, 80_000.0)

@@ -319,7 +319,7 @@ def test_the_two_point_peak_refuses_points_that_describe_no_peak():
 
 def test_the_hand_back_climbs_first_to_the_estimated_peak():
     """A recovery on the nominal wheel (R 0.625 m, J 60 kg m^2, c 24 N m s/rad) and a curve (59) with
-    mu_max 0.12, s_max 0.096: the fall's forces (landing prediction) and the hold's give s_max, and
+    mu_max 0.12, s_max 0.096: the excursion's forces beyond slip 0.4 and the hold's give s_max, and
     seeking starts with a climb at ramp_rate_1_s to f s_max (0.85 x 0.096 = 0.082); with f = 0 the
     seeker starts at the recovery reference 0.055 and has not moved by 0.02 in the same 50 ms."""
     from railslip_control.estimation.adhesion_observer import PeakSeeker
@@ -346,12 +346,14 @@ def test_the_hand_back_climbs_first_to_the_estimated_peak():
         while sup.state == RECOVERING:  # the fall back at -10/s
             s -= 10.0 * DT
             sup.step(s, -10.0, 0.1, 0.0, DT, omega_rad_s=(1.0 + s) * v / r, torque_nm=torque(s, -10.0))
-        assert sup.state == HOLDING and sup._fall[1] > 0
+        assert sup.state == HOLDING
         while sup.state == HOLDING:
             sup.step(0.055, 0.0, 0.1, 0.0, DT, omega_rad_s=1.055 * v / r, torque_nm=torque(0.055, 0.0))
         assert sup.state == SEEKING
-        if f:
-            assert 0.096 * 0.95 < sup.peak_estimate() < 0.096  # from below: the fall seen from slip 1.04 to 0.47
+        if f:  # from below: the excursion's samples beyond slip 0.4 (1.05 on the way up and down)
+            assert 0.096 * 0.95 < sup.peak_estimate() < 0.096
+        else:
+            assert math.isnan(sup.peak_estimate())  # off: no points gathered
         for _ in range(50):
             ref, _rate = sup.step(0.055, 0.0, 0.1, 0.0, DT, omega_rad_s=1.055 * v / r, torque_nm=torque(0.055, 0.0))
         climbed[f] = sup.hand_back_seeker.s_star
