@@ -16,8 +16,8 @@ recovering   sign(s_d) r |s_d| (r = ``recovery_fraction``): a slip on the rising
 holding      the same, for ``hold_s`` once |s - s_ref| < ``settle_band``                   hold_s
 ramping      back towards s_d at ``ramp_rate_1_s``                                       at s_d
 seeking      (``hand_back: peak_seeking``, after holding) the peak seeker's reference,   near s_d
-             started at the recovery reference; ramping once its s* is within
-             ``settle_band`` of |s_d|
+             started at the recovery reference (first climbing to the peak estimate,
+             below); ramping once its s* is within ``settle_band`` of |s_d|
 ===========  ==========================================================================  =========
 
 Glide (``glide_rate_1_s`` lambda > 0; 0: off): while recovering, once the slip has turned (its
@@ -44,12 +44,11 @@ wheel re-adhered, and the wheel crashed through the peak to a slip near 0 and wa
 lagging torque; a later release costs a little descent speed but lands with more torque.
 Beyond the paper; off unless configured.
 
-Peak estimate (``peak_estimate_fraction`` f > 0; 0: off): the
-seeker's slope estimate is slow to move off the recovery reference (the normal force's
-oscillation is larger in mu_hat than the dither's effect), so on a rail whose peak is well above
-r_rec the hand-back sat at r_rec for ~0.3 s. The supervisor estimates the new curve's s_max from
-two points of the recovery it has just seen, both from the torque balance (1) as the landing
-prediction computes it: the excursion (the mean of F_a |s| over its samples beyond
+Peak estimate (``peak_estimate_fraction`` f > 0; 0: off): the seeker's slope estimate is slow to
+move off the recovery reference (the normal force's oscillation is larger in mu_hat than the
+dither's effect), so on a rail whose peak is well above r_rec the hand-back sat at r_rec for
+~0.3 s. The supervisor estimates the new curve's s_max from two points of the recovery it has just
+seen, both from the torque balance (1) as the landing prediction computes it: the excursion (the mean of F_a |s| over its samples beyond
 ``PEAK_FALL_SLIP`` while recovering; F_a s -> 2 N mu_max s_max far up the falling side) and the
 hold (the mean force and slip), :func:`two_point_peak`. Seeking then first climbs at
 ``ramp_rate_1_s`` to f times that estimate (at most |s_d|), if that is more than ``settle_band``
