@@ -31,8 +31,9 @@ Tested against the readable loop: tests/unit/test_kernel.py (slip and torque tra
 
 :func:`closed_loop_batch` (through :func:`run_kernel_batch`, used by
 ``runner.run_closed_loops`` and the sweep) runs B EP07 cases of one structure (:func:`batch_key`)
-in lock step in one call: the plant's RK4 sub-steps vectorised across the cases, everything else
-per case with this module's functions, the sensor noise from pre-drawn streams of the plants'
+in lock step in one call: the plant's RK4 sub-steps vectorised across the cases, and so are the
+Kalman stage and the adaptive laws on their regular path (a case off it runs this module's scalar
+functions that period), the sensors and trace write per case, the sensor noise from pre-drawn streams of the plants'
 own generators (the same numbers in the same order; the generators are left where the one-case
 kernel leaves them). Each case's traces and final state are the one-case kernel's bit for bit,
 whatever else is in the batch (tests/unit/test_kernel_batch.py).
@@ -1088,10 +1089,367 @@ def _b_accel_loop(X, U, P, NT, ACC, TC, MISS, ck_on, fv, rv, fdx, rdx, fl, rl):
     return misses
 
 
+# -- the batch's estimation stage and law across the cases (structure of arrays) ------------------------
+# Per period and case the Kalman stage and the adaptive law run as loops over the cases with every state
+# and parameter as a row over the cases (W: field x case): the branches of their regular path
+# (filter running, inputs inside the limits, gates, saturation, first sample in band) as selects, the
+# arithmetic _est_step's and _law_step's operation for operation. A case whose period leaves the regular path
+# (the filter (re)starting, an input outside its limits or not finite, a restart, the braking taper or lock
+# protection, a divisor 0 where the scalar code would raise) keeps its state in that loop and runs the scalar
+# function on it afterwards: the same bits either way (tests/unit/test_kernel_batch.py). Per case the chain of
+# ~30 dependent divisions was the period's latency; across the cases the loop's iterations are independent.
+#
+# The rows of W, the batch's work matrix (row x case) that _v_est and _v_law read and write (one array: a loop
+# over the cases through several arrays did not vectorise, "too many memory checks needed"): the estimator's
+# state and parameters, the law's state and parameters, and per case the readings (omega, v, dv/dt, torque),
+# whether it runs this period (1.0/0.0), whether _v_est/_v_law took it (1.0/0.0), T_z, the law's filter decay
+# and its velocity filter's factor
+R_EP = X_COUNT
+R_LS = R_EP + Q_COUNT
+R_LP = R_LS + S_COUNT
+(I_OM, I_VM, I_AM, I_TQ, I_GO, I_EREG, I_LREG, I_TZ, I_DECAY, I_VFC, W_ROWS) = range(R_LP + L_COUNT, R_LP + L_COUNT + 11)
+# W holds the cases in blocks of _NC, row r of case c at _wx(r, c): with a row length known when compiling, the
+# loops' accesses are a constant distance apart and vectorise without run-time alias checks
+_NC = 16
+_WBLOCK = W_ROWS * _NC
+
+
+if compiled.AVAILABLE:
+    @_njit_inline
+    def _block(w):
+        """A block of W (_WBLOCK numbers, C-contiguous) as a W_ROWS x _NC array whose shape the compiler knows."""
+        return numba.carray(_data_pointer(w), (W_ROWS, _NC))
+else:  # pragma: no cover - without numba nothing here is called
+    def _block(w):
+        return w.reshape(W_ROWS, _NC)
+
+
+@_njit_inline
+def _wx(row, c):
+    """Where W holds row ``row`` of case c."""
+    return (c // _NC) * _WBLOCK + row * _NC + c % _NC
+
+
+@_njit_vec_inline
+def _v_res0(c, a, b, v):
+    """_res0 with its branch as a select (the same operations)."""
+    drag = v * (a + b * abs(v))
+    return drag + math.copysign(c, v) if (c != 0.0) & (v != 0.0) else drag
+
+
+@_njit_vec_inline
+def _v_upd(on, gate, w, vv, f, p11, p12, p13, p22, p23, p33, rej, rejected, innovation, h1, h2, h3, r_var):
+    """_est_update on values (``on`` False: the channel is not used, nothing changes); the new values and
+    whether the scalar one would divide by 0 (s = 0 on an update it makes)."""
+    ph1 = p11 * h1 + p12 * h2 + p13 * h3
+    ph2 = p12 * h1 + p22 * h2 + p23 * h3
+    ph3 = p13 * h1 + p23 * h2 + p33 * h3
+    s = h1 * ph1 + h2 * ph2 + h3 * ph3 + r_var
+    gated = (gate > 0.0) & (innovation * innovation > gate * gate * s) & (rej < 25.0)  # kalman.GATE_RELEASE
+    keep = gated | (not on)
+    k1, k2, k3 = ph1 / s, ph2 / s, ph3 / s
+    return (w if keep else w + k1 * innovation, vv if keep else vv + k2 * innovation,
+            f if keep else f + k3 * innovation, p11 if keep else p11 - k1 * ph1, p12 if keep else p12 - k1 * ph2,
+            p13 if keep else p13 - k1 * ph3, p22 if keep else p22 - k2 * ph2, p23 if keep else p23 - k2 * ph3,
+            p33 if keep else p33 - k3 * ph3, rej if not on else (rej + 1.0 if gated else 0.0),
+            rejected + 1.0 if on & gated else rejected, (not keep) & (s == 0.0))
+
+
+@_njit_vec
+def _v_est(block, dt_s):
+    """_est_step (Kalman, running) of the block's cases c with W[I_GO, c] set, on their readings and torque in W,
+    in one loop over the cases; W[I_EREG, c] whether case c took the regular path (its state then updated here)
+    or must run the scalar _est_step (its state left as it was)."""
+    W = _block(block)
+    for c in range(_NC):
+        omega, v, accel, torque_nm = W[I_OM, c], W[I_VM, c], W[I_AM, c], W[I_TQ, c]
+        r, j, mass, bt, af, bf, cf = W[R_EP + Q_R, c], W[R_EP + Q_J, c], W[R_EP + Q_M, c], W[R_EP + Q_BT, c], W[R_EP + Q_AF, c], \
+            W[R_EP + Q_BF, c], W[R_EP + Q_CF, c]
+        rw, rv, ra, tn, fd, vd = W[R_EP + Q_RW, c], W[R_EP + Q_RV, c], W[R_EP + Q_RA, c], W[R_EP + Q_TN, c], W[R_EP + Q_FD, c], W[R_EP + Q_VD, c]
+        delay, gate, vmin, vmax = W[R_EP + Q_DELAY, c], W[R_EP + Q_GATE, c], W[R_EP + Q_VMIN, c], W[R_EP + Q_VMAX, c]
+        ok = math.isfinite(omega) & math.isfinite(v) & math.isfinite(torque_nm) & math.isfinite(dt_s) & \
+            (dt_s > 0.0) & (vmin < abs(v)) & (abs(v) < vmax) & (W[X_RUN, c] != 0.0)
+        # _est_predict
+        h = dt_s
+        tprev = W[X_TPREV, c]
+        t_in = 0.5 * (torque_nm + tprev) if math.isfinite(tprev) else torque_nm
+        w0, v0, f = W[X_W, c], W[X_VV, c], W[X_F, c]
+        w = w0 + h * (t_in - r * f - bt * w0) / j
+        vv = v0 + h * (f - _v_res0(cf, af, bf, v0)) / mass
+        f11 = 1.0 - h * bt / j
+        f13 = -h * r / j
+        f22 = 1.0 - h * (af + 2.0 * bf * abs(v0)) / mass
+        f23 = h / mass
+        p11, p12, p13 = W[X_P11, c], W[X_P12, c], W[X_P13, c]
+        p22, p23, p33 = W[X_P22, c], W[X_P23, c], W[X_P33, c]
+        a11 = f11 * p11 + f13 * p13
+        a12 = f11 * p12 + f13 * p23
+        a13 = f11 * p13 + f13 * p33
+        b22 = f22 * p22 + f23 * p23
+        b23 = f22 * p23 + f23 * p33
+        q_w = h * tn / j
+        n11 = a11 * f11 + a13 * f13 + q_w * q_w
+        n12 = a12 * f22 + a13 * f23
+        n13 = a13
+        n22 = b22 * f22 + b23 * f23 + vd ** 2 * h
+        n23 = b23
+        n33 = p33 + fd ** 2 * h
+        # _est_correct
+        rejected = W[X_REJECTED, c]
+        w, vv, f, n11, n12, n13, n22, n23, n33, rej0, rejected, z0 = _v_upd(
+            True, gate, w, vv, f, n11, n12, n13, n22, n23, n33, W[X_REJ0, c], rejected, omega - w, 1.0, 0.0, 0.0,
+            rw ** 2)
+        d = -(af + 2.0 * bf * abs(vv)) / mass
+        delayed = delay > 0.0
+        predicted = vv - delay * (f - _v_res0(cf, af, bf, vv)) / mass
+        w, vv, f, n11, n12, n13, n22, n23, n33, rej1, rejected, z1 = _v_upd(
+            True, gate, w, vv, f, n11, n12, n13, n22, n23, n33, W[X_REJ1, c], rejected,
+            v - predicted if delayed else v - vv, 0.0, 1.0 - delay * d if delayed else 1.0,
+            -delay / mass if delayed else 0.0, rv ** 2)
+        on = (ra > 0.0) & math.isfinite(accel)
+        predicted = (f - _v_res0(cf, af, bf, vv)) / mass
+        w, vv, f, n11, n12, n13, n22, n23, n33, rej2, rejected, z2 = _v_upd(
+            on, gate, w, vv, f, n11, n12, n13, n22, n23, n33, W[X_REJ2, c], rejected, accel - predicted, 0.0, d,
+            1.0 / mass, ra ** 2)
+        # _est_healthy, _est_outputs and their finiteness
+        healthy = math.isfinite(w) & math.isfinite(vv) & math.isfinite(f) & math.isfinite(n11) & \
+            math.isfinite(n12) & math.isfinite(n13) & math.isfinite(n22) & math.isfinite(n23) & \
+            math.isfinite(n33) & (n11 > 0.0) & (n22 > 0.0) & (n33 > 0.0) & (abs(vv) > 0.5 * vmin)
+        w_rate = (torque_nm - r * f - bt * w) / j
+        v_rate = (f - _v_res0(cf, af, bf, vv)) / mass
+        s = (w * r - vv) / vv
+        s_rate = (r * w_rate - (1.0 + s) * v_rate) / vv
+        reg = (W[I_GO, c] != 0.0) & ok & healthy & math.isfinite(s_rate) & math.isfinite(v_rate) & (not (z0 | z1 | z2))
+        W[I_EREG, c] = 1.0 if reg else 0.0
+        W[X_W, c] = w if reg else w0
+        W[X_VV, c] = vv if reg else v0
+        W[X_F, c] = f if reg else W[X_F, c]
+        W[X_P11, c] = n11 if reg else p11
+        W[X_P12, c] = n12 if reg else p12
+        W[X_P13, c] = n13 if reg else p13
+        W[X_P22, c] = n22 if reg else p22
+        W[X_P23, c] = n23 if reg else p23
+        W[X_P33, c] = n33 if reg else p33
+        W[X_REJ0, c] = rej0 if reg else W[X_REJ0, c]
+        W[X_REJ1, c] = rej1 if reg else W[X_REJ1, c]
+        W[X_REJ2, c] = rej2 if reg else W[X_REJ2, c]
+        W[X_REJECTED, c] = rejected if reg else W[X_REJECTED, c]
+        W[X_STATUS, c] = 1.0 if reg else W[X_STATUS, c]
+        W[X_TPREV, c] = torque_nm if reg else tprev
+        W[X_OMEGA, c] = w if reg else W[X_OMEGA, c]
+        W[X_V, c] = vv if reg else W[X_V, c]
+        W[X_FOUT, c] = f if reg else W[X_FOUT, c]
+        W[X_ACC, c] = v_rate if reg else W[X_ACC, c]
+        W[X_SLIP, c] = s if reg else W[X_SLIP, c]
+        W[X_SRATE, c] = s_rate if reg else W[X_SRATE, c]
+
+
+@_njit_vec
+def _v_law(tracking, loop, block, s_d, s_d_rate, dt_s):
+    """_law_step of the adaptive laws (outer loop ``tracking``, torque loop ``loop``) of the block's cases c with
+    W[I_GO, c] set, their inputs the estimation stage's outputs, the torque reading and the wheel-speed reading
+    the braking safety watches, all in W, in one loop over the cases; W[I_VFC, c] the velocity filter's
+    1 - exp(-2 pi f dt). W[I_LREG, c] whether case c took the regular path (its state updated here, T_z in
+    W[I_TZ, c]) or must run the scalar _law_step (its state left as it was)."""
+    nan = math.nan
+    W = _block(block)
+    for c in range(_NC):
+        omega, v, accel, torque_nm, omega_w = W[X_OMEGA, c], W[X_V, c], W[X_ACC, c], W[I_TQ, c], W[I_OM, c]
+        r, j, m = W[R_LP + L_R, c], W[R_LP + L_J, c], W[R_LP + L_M, c]
+        vmin, vmax = W[R_LP + L_VMIN, c], W[R_LP + L_VMAX, c]
+        # the guard: inputs finite, the speed inside (v_min, v_max)
+        speed = abs(v)
+        ok = math.isfinite(omega) & math.isfinite(v) & math.isfinite(torque_nm) & math.isfinite(s_d) & \
+            math.isfinite(dt_s) & math.isfinite(accel) & math.isfinite(s_d_rate) & (dt_s > 0.0) & \
+            (speed > vmin) & (speed < vmax)
+        direction = (1.0 if v > 0.0 else -1.0) if v != 0.0 else W[R_LS + S_DIR, c]
+        # _track_adaptive
+        in_band = W[R_LS + S_INBAND, c]
+        vf_old = W[R_LS + S_VF, c]
+        vf = v if (in_band == 0.0) | (not math.isfinite(vf_old)) else vf_old + W[I_VFC, c] * (v - vf_old)
+        filtered = W[R_LP + L_VFHZ, c] > 0.0
+        vu = vf if filtered else v
+        s = (omega * r - vu) / vu
+        mu_max, s_max = W[R_LP + L_MU, c], W[R_LP + L_SMAX, c]
+        a = abs(s)
+        mu0 = 2.0 * mu_max * s_max * a / (s_max * s_max + a * a)  # _mu59 with kappa = 2
+        mu0 = mu0 if s >= 0.0 else -mu0
+        th0, th1, th2 = W[R_LS + S_TH0, c], W[R_LS + S_TH1, c], W[R_LS + S_TH2, c]
+        if tracking == 0:  # SlipTracking.outer, xi_f of (13)
+            e = s - s_d
+            inv_v = 1.0 / vu
+            xi0 = -inv_v * (r * r / j + (s + 1.0) / m) * W[R_LP + L_N0, c] * mu0
+            xi1 = -r / j * inv_v * (W[R_LP + L_BT, c] * omega)
+            xi2 = (s + 1.0) / m * inv_v * _v_res0(W[R_LP + L_CF, c], W[R_LP + L_AF, c], W[R_LP + L_BF, c], vu)
+            f_hat = th0 * xi0 + th1 * xi1 + th2 * xi2
+            jv_r = j * vu / r
+            t_nd = jv_r * (-f_hat + s_d_rate - W[R_LP + L_K, c] * e)
+            alpha = -e / jv_r
+            nonzero = (vu != 0.0) & (jv_r != 0.0)
+        else:  # SlipVelocityTracking.outer, xi_f of (48)
+            e = (omega * r - vu) - s_d * vu
+            xi0 = (-r * r / j - 1.0 / m) * W[R_LP + L_N0, c] * mu0
+            xi1 = -r / j * (W[R_LP + L_BT, c] * omega)
+            xi2 = _v_res0(W[R_LP + L_CF, c], W[R_LP + L_AF, c], W[R_LP + L_BF, c], vu) / m
+            f_hat = th0 * xi0 + th1 * xi1 + th2 * xi2
+            v_sd_rate = s_d_rate * vu + s_d * accel
+            j_r = j / r
+            t_nd = j_r * (-f_hat + v_sd_rate - W[R_LP + L_K, c] * e)
+            alpha = -e / j_r
+            nonzero = (vu != 0.0) & (j_r != 0.0)
+        y = W[R_LS + S_Y, c]
+        if loop != 0:
+            y = t_nd if in_band == 0.0 else y
+        a0, a1 = W[R_LS + S_A0, c], W[R_LS + S_A1, c]
+        xa0 = xa1 = nan
+        if loop == 0:  # TorqueInput
+            raw = t_nd
+            e_t = torque_nm - t_nd
+        elif loop == 1:  # KnownLag, (20)/(51)
+            e_t = torque_nm - t_nd
+            t_nd_rate = W[R_LP + L_BD, c] * (t_nd - y)
+            raw = W[R_LP + L_TAU0, c] / W[R_LP + L_GAMMA0, c] * (t_nd_rate + torque_nm / W[R_LP + L_TAU0, c] - W[R_LP + L_KT, c] * e_t
+                                                         + alpha)
+        elif loop == 2:  # AdaptiveLag, (29), (30)/(53)
+            e_t = torque_nm - t_nd
+            xa0, xa1 = -(W[R_LP + L_BD, c] * (t_nd - y)), -W[R_LP + L_P1, c] * torque_nm
+            raw = (-(a0 * xa0 + a1 * xa1) - W[R_LP + L_KT, c] * e_t + alpha) / W[R_LP + L_P2, c]
+        else:  # CommandFilter, (34)-(37)/(55)
+            z = y
+            e_t = torque_nm - z
+            xa0, xa1 = W[R_LP + L_BETA, c] * (z - t_nd), -W[R_LP + L_P1, c] * torque_nm
+            raw = (-(a0 * xa0 + a1 * xa1) - W[R_LP + L_KFT, c] * e_t + alpha) / W[R_LP + L_P2, c]
+        # the clip and the braking taper's regular case (it hands the command on)
+        t_max = W[R_LP + L_TMAX, c]
+        high, low = raw > t_max, raw < -t_max
+        t_z = t_max if high else (-t_max if low else raw)
+        saturated = high | low
+        handover = W[R_LP + L_HANDOVER, c]
+        untapered = (s_d >= 0.0) | (handover <= vmin) | (speed >= handover)
+        # _adapt_adaptive
+        q = e_t / W[R_LP + L_TSCALE, c]
+        q2 = q ** 2
+        overflow = math.isinf(q2) & math.isfinite(q)
+        leak = W[R_LP + L_SIGMA, c] * math.sqrt(e * e + q2)
+        ratio = vu / W[R_LP + L_VREF, c]
+        scale = ratio * ratio if (tracking == 0) & (W[R_LP + L_VREF, c] > 0.0) else 1.0
+        rate = dt_s * scale
+        n0 = th0 + rate * W[R_LP + L_G0, c] * (e * xi0 - leak * th0)
+        n1 = th1 + rate * W[R_LP + L_G1, c] * (e * xi1 - leak * th1)
+        n2 = th2 + rate * W[R_LP + L_G2, c] * (e * xi2 - leak * th2)
+        th0 = th0 if saturated else n0
+        th1 = th1 if saturated else n1
+        th2 = th2 if saturated else n2
+        if loop >= 2:
+            n0 = a0 + dt_s * W[R_LP + L_U0, c] * (e_t * xa0 - leak * a0)
+            n1 = a1 + dt_s * W[R_LP + L_U1, c] * (e_t * xa1 - leak * a1)
+            a0 = a0 if saturated else n0
+            a1 = a1 if saturated else n1
+        if loop != 0:
+            y = t_nd + (y - t_nd) * W[I_DECAY, c]
+        finite = math.isfinite(th0) & math.isfinite(th1) & math.isfinite(th2) & math.isfinite(a0) & math.isfinite(a1)
+        # _brake_safety: the rate of the watched reading, and its regular case (no lock protection to apply)
+        rate_w = W[R_LS + S_ORATE, c]
+        prev = W[R_LS + S_OPREV, c]
+        seen = math.isfinite(omega_w)
+        raw_rate = (omega_w - prev) / dt_s
+        if seen & math.isfinite(prev):
+            rate_w = raw_rate if not math.isfinite(rate_w) else rate_w + (raw_rate - rate_w) * min(1.0, dt_s / 0.005)
+        unlocked = (W[R_LP + L_LOCK, c] <= 0.0) | (not seen) | (v == 0.0) | (s_d >= 0.0)
+        reg = (W[I_GO, c] != 0.0) & ok & nonzero & math.isfinite(raw) & untapered & (saturated | (not overflow)) & finite & \
+            unlocked
+        W[I_LREG, c] = 1.0 if reg else 0.0
+        W[I_TZ, c] = t_z
+        W[R_LS + S_DT, c] = dt_s if reg else W[R_LS + S_DT, c]
+        W[R_LS + S_TQ, c] = torque_nm if reg else W[R_LS + S_TQ, c]
+        W[R_LS + S_DIR, c] = direction if reg else W[R_LS + S_DIR, c]
+        W[R_LS + S_VF, c] = vf if reg & filtered else vf_old
+        W[R_LS + S_S, c] = s if reg else W[R_LS + S_S, c]
+        W[R_LS + S_SD, c] = s_d if reg else W[R_LS + S_SD, c]
+        W[R_LS + S_ERR, c] = e if reg else W[R_LS + S_ERR, c]
+        W[R_LS + S_TND, c] = t_nd if reg else W[R_LS + S_TND, c]
+        W[R_LS + S_TERR, c] = e_t if reg else W[R_LS + S_TERR, c]
+        W[R_LS + S_XI0, c] = xi0 if reg else W[R_LS + S_XI0, c]
+        W[R_LS + S_XI1, c] = xi1 if reg else W[R_LS + S_XI1, c]
+        W[R_LS + S_XI2, c] = xi2 if reg else W[R_LS + S_XI2, c]
+        W[R_LS + S_Y, c] = y if reg else W[R_LS + S_Y, c]
+        W[R_LS + S_TH0, c] = th0 if reg else W[R_LS + S_TH0, c]
+        W[R_LS + S_TH1, c] = th1 if reg else W[R_LS + S_TH1, c]
+        W[R_LS + S_TH2, c] = th2 if reg else W[R_LS + S_TH2, c]
+        W[R_LS + S_A0, c] = a0 if reg else W[R_LS + S_A0, c]
+        W[R_LS + S_A1, c] = a1 if reg else W[R_LS + S_A1, c]
+        W[R_LS + S_INBAND, c] = 1.0 if reg else in_band
+        W[R_LS + S_CMD, c] = t_z if reg else W[R_LS + S_CMD, c]
+        W[R_LS + S_OUT, c] = t_z if reg else W[R_LS + S_OUT, c]
+        W[R_LS + S_STATUS, c] = (_SAT if saturated else _TRACK) if reg else W[R_LS + S_STATUS, c]
+        W[R_LS + S_HANDOVER, c] = nan if reg else W[R_LS + S_HANDOVER, c]
+        W[R_LS + S_LOCK, c] = 0.0 if reg else W[R_LS + S_LOCK, c]
+        W[R_LS + S_OPREV, c] = (omega_w if seen else nan) if reg else prev
+        W[R_LS + S_ORATE, c] = (rate_w if seen else nan) if reg else W[R_LS + S_ORATE, c]
+
+
 # _control inlined into the batch's loop (a call passes its seven arrays as ~50 words): 0.78-0.84 -> 0.71-0.75 us a
 # case and period (A/B, 3 pairs); the one-case kernel keeps the call (compile time)
 _control_inline = _njit_inline(_control.py_func) if compiled.AVAILABLE else _control
 
+
+@_njit
+def _batch_control(k, blocks, W, X, TS, CMD, CURVE, P, idx, t, EP, LP, TRU, es_row, ls_row, sample, tracking, loop,
+                   s_d, s_d_rate, dt, sup_state, out_k, out_err, active, frozen):
+    """closed_loop_batch's period after the readings (case c with W[_wx(I_GO, c)] set; readings in W, truth in TRU):
+    the Kalman stage and the adaptive law across the cases (_v_est, _v_law), the scalar _est_step/_law_step
+    for a case off their regular path, then _control's trace column and the runner's handling of T_z."""
+    nan = math.nan
+    nc = X.shape[1]
+    for b in range(0, W.shape[0], _WBLOCK):
+        _v_est(W[b:b + _WBLOCK], dt)
+    for c in range(nc):
+        if W[_wx(I_GO, c)] != 0.0 and W[_wx(I_EREG, c)] == 0.0:
+            for i in range(X_COUNT):
+                es_row[i] = W[_wx(i, c)]
+            _est_step(False, EP[c], es_row, W[_wx(I_OM, c)], W[_wx(I_VM, c)], W[_wx(I_AM, c)], W[_wx(I_TQ, c)], dt)
+            for i in range(X_COUNT):
+                W[_wx(i, c)] = es_row[i]
+    for b in range(0, W.shape[0], _WBLOCK):
+        _v_law(tracking, loop, W[b:b + _WBLOCK], s_d, s_d_rate, dt)
+    for c in range(nc):
+        if W[_wx(I_GO, c)] != 0.0 and W[_wx(I_LREG, c)] == 0.0:
+            for i in range(S_COUNT):
+                ls_row[i] = W[_wx(R_LS + i, c)]
+            W[_wx(I_TZ, c)] = _law_step(1, tracking, loop, LP[c], ls_row, W[_wx(X_OMEGA, c)], W[_wx(X_V, c)], W[_wx(I_TQ, c)], s_d, dt,
+                                   W[_wx(X_ACC, c)], s_d_rate, sample, W[_wx(I_DECAY, c)], W[_wx(I_OM, c)])
+            for i in range(S_COUNT):
+                W[_wx(R_LS + i, c)] = ls_row[i]
+    for c in range(nc):
+        if W[_wx(I_GO, c)] == 0.0:
+            continue
+        t_z = W[_wx(I_TZ, c)]
+        omega_m, v_m = W[_wx(I_OM, c)], W[_wx(I_VM, c)]
+        col = blocks[c, k]
+        fs = W[_wx(R_LS + S_Y, c)] if loop != 0 else nan
+        slip_measured = (omega_m * LP[c, L_R] - v_m) / v_m if v_m != 0.0 else nan
+        col[0], col[1], col[2], col[3], col[4], col[5], col[6] = TRU[0, c], TRU[1, c], s_d, TRU[2, c], TRU[3, c], t_z, \
+            TRU[4, c]
+        col[7], col[8], col[9], col[10], col[11], col[12] = W[_wx(R_LS + S_TND, c)], fs, TRU[5, c], TRU[6, c], TRU[7, c], \
+            TRU[8, c]
+        col[13], col[14], col[15] = W[_wx(R_LS + S_TH0, c)], W[_wx(R_LS + S_TH1, c)], W[_wx(R_LS + S_TH2, c)]
+        col[16], col[17] = W[_wx(R_LS + S_A0, c)], W[_wx(R_LS + S_A1, c)]
+        status = W[_wx(R_LS + S_STATUS, c)]
+        col[18] = 1.0 if status == _TRACK or status == _SAT else 0.0
+        col[19], col[20], col[21], col[22], col[23], col[24] = omega_m, v_m, slip_measured, W[_wx(I_AM, c)], W[_wx(I_TQ, c)], \
+            s_d_rate
+        col[25], col[26], col[27], col[28] = W[_wx(X_OMEGA, c)], W[_wx(X_V, c)], W[_wx(X_SLIP, c)], W[_wx(X_SRATE, c)]
+        col[29], col[30] = s_d, sup_state
+        if not math.isfinite(t_z):
+            out_k[c], out_err[c] = k, 1
+            active[c] = False
+            frozen[0, c], frozen[1, c], frozen[2, c], frozen[3, c] = X[0, c], X[1, c], X[2, c], X[3, c]
+            TS[c] = t
+            continue
+        CMD[c] = t_z
+        CURVE[c] = idx
+        if P[E_LAG, c] == 0.0:
+            X[2, c] = P[E_GAIN, c] * t_z
 
 @_njit
 def closed_loop_batch(n, blocks, X, TS, CMD, CURVE, P, base, friction, resistance, rc_t, rc_mu, rc_smax, rc_kappa,
@@ -1102,8 +1460,10 @@ def closed_loop_batch(n, blocks, X, TS, CMD, CURVE, P, base, friction, resistanc
     (ep07_pack's order), its rail curves row c of base/rc_*, its sensors, estimator and law the rows c of
     SP/SS/DLT/DLV, EP/ES, LP/LS, its noise the rows c of ``normals``/``uniforms`` (the numbers its
     generators would give, in order), its traces blocks[c]. Per case, in out_k/out_err, what closed_loop
-    returns. The sensors, estimation stage, law and trace write run case by case in each period (the
-    one-case kernel's functions), the plant's sub-steps for the batch at once (_b_rk4)."""
+    returns. The sensors run case by case in each period (the one-case kernel's functions); the Kalman
+    stage and an adaptive law across the cases (_batch_control: _v_est, _v_law, a case off their regular
+    path through the one-case functions), otherwise estimation stage, law and trace write case by case
+    (_control); the plant's sub-steps for the batch at once (_b_rk4)."""
     nc = X.shape[1]
     blocks, P, base, rc_mu, rc_smax, rc_kappa = _untracked(blocks), _untracked(P), _untracked(base), \
         _untracked(rc_mu), _untracked(rc_smax), _untracked(rc_kappa)
@@ -1128,6 +1488,29 @@ def closed_loop_batch(n, blocks, X, TS, CMD, CURVE, P, base, friction, resistanc
         if P[E_FN, c] != P[E_FN, 0]:
             uniform = False
     adaptive = law_kind == 1
+    # the Kalman stage and an adaptive law with eq. (59) at kappa = 2 and no divisor 0 among the parameters run
+    # across the cases (_v_est, _v_law: state as field x case); anything else case by case (_control)
+    fast = est_kind == 2 and adaptive
+    for c in range(nc):
+        if LP[c, L_KAPPA] != 2.0 or LP[c, L_SMAX] == 0.0 or LP[c, L_J] == 0.0 or LP[c, L_M] == 0.0 or \
+                LP[c, L_R] == 0.0 or LP[c, L_TSCALE] == 0.0 or EP[c, Q_J] == 0.0 or EP[c, Q_M] == 0.0 or \
+                (loop == 1 and (LP[c, L_TAU0] == 0.0 or LP[c, L_GAMMA0] == 0.0)) or (loop >= 2 and LP[c, L_P2] == 0.0):
+            fast = False
+    W = np.zeros(-(-nc // _NC) * _WBLOCK)
+    TRU = np.empty((9, nc))
+    es_row, ls_row = np.empty(X_COUNT), np.empty(S_COUNT)
+    if fast:
+        for c in range(nc):
+            for i in range(X_COUNT):
+                W[_wx(i, c)] = ES[c, i]
+            for i in range(Q_COUNT):
+                W[_wx(R_EP + i, c)] = EP[c, i]
+            for i in range(S_COUNT):
+                W[_wx(R_LS + i, c)] = LS[c, i]
+            for i in range(L_COUNT):
+                W[_wx(R_LP + i, c)] = LP[c, i]
+            W[_wx(I_DECAY, c)] = decay[c]
+            W[_wx(I_VFC, c)] = 1.0 - math.exp(-2.0 * math.pi * LP[c, L_VFHZ] * dt)  # _track_adaptive's factor
     left = nc
     t = TS[0]
     for k in range(n):
@@ -1138,6 +1521,7 @@ def closed_loop_batch(n, blocks, X, TS, CMD, CURVE, P, base, friction, resistanc
         # truth's and the sub-steps' first) and plant.measure()'s dv/dt of every case (_ep07_rhs with N given)
         _b_measured_accel(X, CMD, P, friction, resistance, uniform, shared_sine, t, NT, ACC, TC, MISS)
         for c in range(nc):
+            W[_wx(I_GO, c)] = 0.0
             if not active[c]:
                 continue
             pv = P[:, c]
@@ -1164,6 +1548,12 @@ def closed_loop_batch(n, blocks, X, TS, CMD, CURVE, P, base, friction, resistanc
                 continue
             truth[0], truth[1], truth[2], truth[3], truth[4] = t, s_true, v, omega, xc[2]
             truth[5], truth[6], truth[7], truth[8] = mu * normal, pv[E_MU] * factor * normal, normal, xc[3]
+            if fast:  # the estimation stage, law and trace below, across the cases
+                W[_wx(I_GO, c)] = 1.0
+                W[_wx(I_OM, c)], W[_wx(I_VM, c)], W[_wx(I_AM, c)], W[_wx(I_TQ, c)] = omega_m, v_m, accel_m, xc[2]
+                for i in range(9):
+                    TRU[i, c] = truth[i]
+                continue
             t_z = _control_inline(blocks[c, k], truth, omega_m, v_m, accel_m, xc[2], s_d, s_d_rate, dt, est_kind,
                                   EP[c], ES[c], adaptive, tracking, loop, LP[c], LS[c], uses_accel, sup_state, LP[c, L_R],
                                   sample, decay[c])
@@ -1178,6 +1568,12 @@ def closed_loop_batch(n, blocks, X, TS, CMD, CURVE, P, base, friction, resistanc
             CURVE[c] = idx
             if pv[E_LAG] == 0.0:
                 X[2, c] = pv[E_GAIN] * t_z
+        if fast:
+            _batch_control(k, blocks, W, X, TS, CMD, CURVE, P, idx, t, EP, LP, TRU, es_row, ls_row, sample, tracking,
+                           loop, s_d, s_d_rate, dt, sup_state, out_k, out_err, active, frozen)
+            left = 0
+            for c in range(nc):
+                left += 1 if active[c] else 0
         if left == 0:
             break
         _b_rk4(X, CMD, t, h, n_sub, P, friction, resistance, uniform, NT, NH, NE, TC, MISS)
@@ -1187,6 +1583,12 @@ def closed_loop_batch(n, blocks, X, TS, CMD, CURVE, P, base, friction, resistanc
             TS[c] = t
         else:
             X[0, c], X[1, c], X[2, c], X[3, c] = frozen[0, c], frozen[1, c], frozen[2, c], frozen[3, c]
+    if fast:
+        for c in range(nc):
+            for i in range(X_COUNT):
+                ES[c, i] = W[_wx(i, c)]
+            for i in range(S_COUNT):
+                LS[c, i] = W[_wx(R_LS + i, c)]
 
 
 if compiled.AVAILABLE:
