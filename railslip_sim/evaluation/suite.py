@@ -120,6 +120,11 @@ def run_configured(law: str, values: dict, cfg, scenario_name: str, started: flo
     return judge(law, traces, cfg, scenario_name, started)
 
 
+# the trace fields judge reads (a sweep's batch keeps only these: runner.run_closed_loops(fields=))
+JUDGED_FIELDS = ("t_s", "slip", "s_d", "adhesion_force_n", "available_force_n", "torque_command_nm", "velocity_m_s",
+                 "distance_m")
+
+
 def judge(law: str, traces, cfg, scenario_name: str, started: float) -> CaseResult:
     """The suite's judgement of one run's traces on the loaded scenario ``cfg`` (metrics, stopping
     extension, verdict; wall time since ``started``)."""

@@ -308,7 +308,7 @@ def _failure(exc: BaseException) -> tuple[None, str]:
 
 def _run_cases(cases) -> list[tuple[Any, str]]:
     from railslip_control.runtime.parameters import build_settings, make_estimator, make_law, make_supervisor
-    from railslip_sim.evaluation.suite import judge
+    from railslip_sim.evaluation.suite import JUDGED_FIELDS, judge
     from railslip_sim.scenarios.runner import run_closed_loops
 
     out: list = [None] * len(cases)
@@ -325,7 +325,8 @@ def _run_cases(cases) -> list[tuple[Any, str]]:
             continue
         ready.append((i, case, cfg, objs, time.perf_counter() - started))
     shares: list = []
-    traces = run_closed_loops([r[3] for r in ready], [r[2].scenario for r in ready], shares, reuse=True)
+    traces = run_closed_loops([r[3] for r in ready], [r[2].scenario for r in ready], shares, reuse=True,
+                              fields=JUDGED_FIELDS)
     for (i, case, cfg, _objs, setup_s), tr, share in zip(ready, traces, shares):
         started = time.perf_counter() - setup_s - share
         try:

@@ -1395,7 +1395,7 @@ _control_inline = _njit_inline(_control.py_func) if compiled.AVAILABLE else _con
 
 @_njit
 def _batch_control(k, blocks, W, X, TS, CMD, CURVE, P, idx, t, EP, LP, TRU, es_row, ls_row, sample, tracking, loop,
-                   s_d, s_d_rate, dt, sup_state, out_k, out_err, active, frozen):
+                   s_d, s_d_rate, dt, sup_state, out_k, out_err, active, frozen, full, sel, colbuf):
     """closed_loop_batch's period after the readings (case c with W[_wx(I_GO, c)] set; readings in W, truth in TRU):
     the Kalman stage and the adaptive law across the cases (_v_est, _v_law), the scalar _est_step/_law_step
     for a case off their regular path, then _control's trace column and the runner's handling of T_z."""
@@ -1425,7 +1425,7 @@ def _batch_control(k, blocks, W, X, TS, CMD, CURVE, P, idx, t, EP, LP, TRU, es_r
             continue
         t_z = W[_wx(I_TZ, c)]
         omega_m, v_m = W[_wx(I_OM, c)], W[_wx(I_VM, c)]
-        col = blocks[c, k]
+        col = blocks[c, k] if full else colbuf
         fs = W[_wx(R_LS + S_Y, c)] if loop != 0 else nan
         slip_measured = (omega_m * LP[c, L_R] - v_m) / v_m if v_m != 0.0 else nan
         col[0], col[1], col[2], col[3], col[4], col[5], col[6] = TRU[0, c], TRU[1, c], s_d, TRU[2, c], TRU[3, c], t_z, \
@@ -1440,6 +1440,9 @@ def _batch_control(k, blocks, W, X, TS, CMD, CURVE, P, idx, t, EP, LP, TRU, es_r
             s_d_rate
         col[25], col[26], col[27], col[28] = W[_wx(X_OMEGA, c)], W[_wx(X_V, c)], W[_wx(X_SLIP, c)], W[_wx(X_SRATE, c)]
         col[29], col[30] = s_d, sup_state
+        if not full:
+            for i in range(sel.shape[0]):
+                blocks[c, k, i] = colbuf[sel[i]]
         if not math.isfinite(t_z):
             out_k[c], out_err[c] = k, 1
             active[c] = False
@@ -1454,12 +1457,13 @@ def _batch_control(k, blocks, W, X, TS, CMD, CURVE, P, idx, t, EP, LP, TRU, es_r
 @_njit
 def closed_loop_batch(n, blocks, X, TS, CMD, CURVE, P, base, friction, resistance, rc_t, rc_mu, rc_smax, rc_kappa,
                       n_sub, h, normals, uniforms, SP, SS, DLT, DLV, est_kind, EP, ES, law_kind, tracking, loop, LP,
-                      LS, uses_accel, sup_state, stop_below, prof_t, prof_s, dt, out_k, out_err):
+                      LS, uses_accel, sup_state, stop_below, prof_t, prof_s, dt, out_k, out_err, sel):
     """closed_loop for a batch of EP07 cases in lock step: case c's plant state is column c of X (its time
     TS[c], all equal at the start; command CMD[c], curve index CURVE[c]), its parameters column c of P
     (ep07_pack's order), its rail curves row c of base/rc_*, its sensors, estimator and law the rows c of
     SP/SS/DLT/DLV, EP/ES, LP/LS, its noise the rows c of ``normals``/``uniforms`` (the numbers its
-    generators would give, in order), its traces blocks[c]. Per case, in out_k/out_err, what closed_loop
+    generators would give, in order), its traces blocks[c]: the trace fields ``sel`` (indices into
+    _control's column, in order; all 31 of them, or fewer to spare the memory traffic of the others). Per case, in out_k/out_err, what closed_loop
     returns. The sensors run case by case in each period (the one-case kernel's functions); the Kalman
     stage and an adaptive law across the cases (_batch_control: _v_est, _v_law, a case off their regular
     path through the one-case functions), otherwise estimation stage, law and trace write case by case
@@ -1499,6 +1503,10 @@ def closed_loop_batch(n, blocks, X, TS, CMD, CURVE, P, base, friction, resistanc
     W = np.zeros(-(-nc // _NC) * _WBLOCK)
     TRU = np.empty((9, nc))
     es_row, ls_row = np.empty(X_COUNT), np.empty(S_COUNT)
+    colbuf = np.empty(31)  # a full trace column, when blocks keeps fewer fields (sel)
+    full = sel.shape[0] == 31
+    for i in range(sel.shape[0]):
+        full = full and sel[i] == i
     if fast:
         for c in range(nc):
             for i in range(X_COUNT):
@@ -1554,9 +1562,12 @@ def closed_loop_batch(n, blocks, X, TS, CMD, CURVE, P, base, friction, resistanc
                 for i in range(9):
                     TRU[i, c] = truth[i]
                 continue
-            t_z = _control_inline(blocks[c, k], truth, omega_m, v_m, accel_m, xc[2], s_d, s_d_rate, dt, est_kind,
-                                  EP[c], ES[c], adaptive, tracking, loop, LP[c], LS[c], uses_accel, sup_state, LP[c, L_R],
-                                  sample, decay[c])
+            t_z = _control_inline(blocks[c, k] if full else colbuf, truth, omega_m, v_m, accel_m, xc[2], s_d, s_d_rate,
+                                  dt, est_kind, EP[c], ES[c], adaptive, tracking, loop, LP[c], LS[c], uses_accel,
+                                  sup_state, LP[c, L_R], sample, decay[c])
+            if not full:
+                for i in range(sel.shape[0]):
+                    blocks[c, k, i] = colbuf[sel[i]]
             if not math.isfinite(t_z):
                 out_k[c], out_err[c] = k, 1
                 active[c] = False
@@ -1570,7 +1581,7 @@ def closed_loop_batch(n, blocks, X, TS, CMD, CURVE, P, base, friction, resistanc
                 X[2, c] = pv[E_GAIN] * t_z
         if fast:
             _batch_control(k, blocks, W, X, TS, CMD, CURVE, P, idx, t, EP, LP, TRU, es_row, ls_row, sample, tracking,
-                           loop, s_d, s_d_rate, dt, sup_state, out_k, out_err, active, frozen)
+                           loop, s_d, s_d_rate, dt, sup_state, out_k, out_err, active, frozen, full, sel, colbuf)
             left = 0
             for c in range(nc):
                 left += 1 if active[c] else 0
@@ -1910,10 +1921,12 @@ def batch_key(plant, law, scenario, estimator=None, supervisor=None):
             fv.tobytes(), rv.tobytes(), float(pv[E_FDX]), float(pv[E_RDX]), tuple(c.t_s for c in p.rail_changes))
 
 
-def run_kernel_batch(runs, scenario, blocks) -> list[tuple[int, str]]:
+def run_kernel_batch(runs, scenario, blocks, columns=None) -> list[tuple[int, str]]:
     """closed_loop_batch over ``runs`` ((plant, law, estimator, supervisor), all of one :func:`batch_key`;
-    each plant reset), writing ``blocks[c]`` (TRACE_FIELDS x steps) as :func:`run_kernel` writes its block;
-    per run (steps run, "" or the error the one-case kernel would raise). The objects are left in the
+    each plant reset), writing ``blocks[c]`` (steps x TRACE_FIELDS) as :func:`run_kernel` writes its block,
+    or only the fields ``columns`` (indices into TRACE_FIELDS, ascending, with torque_command_nm's 5: the
+    non-finite command's report reads it; blocks' last axis as long); per run (steps run, "" or the error
+    the one-case kernel would raise). The objects are left in the
     state the one-case kernel leaves them in (plant, generators, sensors, estimator, law)."""
     from railslip_sim.plants.protocol import substeps
 
@@ -1978,9 +1991,13 @@ def run_kernel_batch(runs, scenario, blocks) -> list[tuple[int, str]]:
     prof_s = np.array([s for _, s in prof], dtype=np.float64)
     rc_t = np.array([ch.t_s for ch in p0.rail_changes], dtype=np.float64)
     out_k, out_err = np.zeros(nc, dtype=np.int64), np.zeros(nc, dtype=np.int64)
+    sel = np.arange(31, dtype=np.int64) if columns is None else np.asarray(columns, dtype=np.int64)
+    if sel.shape[0] != blocks.shape[2] or (columns is not None and 5 not in columns):
+        raise ValueError(f"trace columns {columns} for a block of {blocks.shape[2]} fields (5 must be kept)")
+    command_at = int(np.searchsorted(sel, 5)) if columns is not None else 5
     closed_loop_batch(n, blocks, X, TS, CMD, CURVE, P, base, fv, rv, rc_t, rc_mu, rc_smax, rc_kappa, n_sub, h,
                       NORM, UNIF, SP, SS, DLT, DLV, est_kind, EP, ES, law_kind, tracking, loop, LP, LS, uses_accel,
-                      sup_state, stop, prof_t, prof_s, dt, out_k, out_err)
+                      sup_state, stop, prof_t, prof_s, dt, out_k, out_err, sel)
     out = []
     for c, (plant, law, est, _sup) in enumerate(runs):
         p = plant.params
@@ -1999,7 +2016,7 @@ def run_kernel_batch(runs, scenario, blocks) -> list[tuple[int, str]]:
         _est_back(est, ES[c])
         _law_back(law, LS[c])
         k = int(out_k[c])
-        err = f"{type(plant).__name__}.step: non-finite torque command {float(blocks[c, k, 5])!r}" if out_err[c] else ""
+        err = f"{type(plant).__name__}.step: non-finite torque command {float(blocks[c, k, command_at])!r}" if out_err[c] else ""
         out.append((k, err))
     return out
 

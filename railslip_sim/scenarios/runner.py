@@ -176,7 +176,7 @@ _REUSED = threading.local()  # run_closed_loops(reuse=True)'s block, one per thr
 # several tasks at once in threads)
 
 
-def run_closed_loops(runs, scenarios, wall_s: list | None = None, reuse: bool = False) -> list:
+def run_closed_loops(runs, scenarios, wall_s: list | None = None, reuse: bool = False, fields=None) -> list:
     """:func:`run_closed_loop` for each ``(plant, law, estimator, supervisor)`` of ``runs`` (plants
     reset) with its scenario (``scenarios[i]``). Runs that share a structure
     (:func:`railslip_sim.scenarios.kernel.batch_key`: one law and plant family, same timing and
@@ -189,12 +189,17 @@ def run_closed_loops(runs, scenarios, wall_s: list | None = None, reuse: bool = 
     exception it raised. ``wall_s``, if given, is filled with each run's share of the wall time.
     ``reuse``: the batch's block is the one of the last such call when it is large enough (a new one
     costs ~0.4 ms of page faults a 5 s case): the traces are then valid only until the next such call
-    in the same thread."""
+    in the same thread. ``fields``: the trace fields a batch keeps (names of TRACE_FIELDS; torque_command_nm
+    is always kept), to spare the others' memory traffic when only some are read (the sweep's judgement:
+    0.38 -> 0.34 us a case and period with one field's traffic instead of 31, A/B); a run outside a batch
+    returns all of them."""
     import time
 
     from railslip_sim.scenarios import kernel as K
 
     runs = list(runs)
+    columns = None if fields is None else sorted({TRACE_FIELDS.index(f) for f in (*fields, "torque_command_nm")})
+    names = TRACE_FIELDS if columns is None else tuple(TRACE_FIELDS[j] for j in columns)
     out: list = [None] * len(runs)
     shares = [0.0] * len(runs)
     groups: dict = {}
@@ -206,7 +211,7 @@ def run_closed_loops(runs, scenarios, wall_s: list | None = None, reuse: bool = 
         if key[0] != "one" and len(members) >= K.BATCH_MIN:
             scenario = scenarios[members[0]]
             n = int(round(scenario.duration_s / scenario.control_period_s))
-            shape = (len(members), n, len(TRACE_FIELDS))
+            shape = (len(members), n, len(names))
             if not reuse:
                 blocks = np.empty(shape)
             else:
@@ -215,7 +220,7 @@ def run_closed_loops(runs, scenarios, wall_s: list | None = None, reuse: bool = 
                     held = _REUSED.block = np.empty(shape)
                 blocks = held.reshape(-1)[:shape[0] * n * shape[2]].reshape(shape)
             try:
-                done = K.run_kernel_batch([runs[i] for i in members], scenario, blocks)
+                done = K.run_kernel_batch([runs[i] for i in members], scenario, blocks, columns)
             except Exception as exc:  # noqa: BLE001 - every run of the batch reports it, none is dropped
                 done = [(0, exc)] * len(members)
             for c, (i, (k, err)) in enumerate(zip(members, done)):
@@ -224,7 +229,7 @@ def run_closed_loops(runs, scenarios, wall_s: list | None = None, reuse: bool = 
                 elif err:
                     out[i] = ValueError(err)
                 else:
-                    out[i] = {name: blocks[c, :k, j] for j, name in enumerate(TRACE_FIELDS)}
+                    out[i] = {name: blocks[c, :k, j] for j, name in enumerate(names)}
         else:
             for i in members:
                 plant, law, est, sup = runs[i]

@@ -203,3 +203,32 @@ def test_reused_trace_blocks_are_per_thread_and_give_the_same_traces():
     for th in threads:
         th.join()
     assert not errors, errors
+
+
+def test_a_batch_keeping_only_some_trace_fields_gives_those_fields_bit_for_bit():
+    """run_closed_loops(fields=) (the sweep keeps what its judgement reads): the kept fields (and the
+    command, always kept) equal the full run's, the others are not returned, in a batch of the vectorised
+    Kalman stage and law, in a batch of the per-case path (PI) and with a non-finite command's error text."""
+    scenario = Scenario(duration_s=0.2)
+
+    def build(i, name):
+        values = load_params_file(CONFIG / f"ep07_{name}.yaml")
+
+        def make():
+            plant = EP07Bogie(EP07BogieParams(adhesion=AdhesionCurve59(0.2 + 0.01 * i, 0.08, 2.0)),
+                              SensorModel(velocity_noise_m_s=0.01), seed=i)
+            plant.reset(v0_m_s={3: 70.0}.get(i, 10.0), s0=0.05)
+            law = make_law(values)
+            if i == 3:
+                law.output_nm = float("nan")  # above the band: the ramp from a non-finite output
+            return plant, law, make_estimator(values), make_supervisor(values)
+        return make
+    fields = ("slip", "t_s", "distance_m")
+    for name in ("theorem3", "pi_slip"):
+        makes = [build(i, name) for i in range(6)]
+        full = run_closed_loops([m() for m in makes], [scenario] * 6)
+        some = run_closed_loops([m() for m in makes], [scenario] * 6, fields=fields)
+        assert isinstance(full[3], ValueError) and str(some[3]) == str(full[3])
+        for a, b in zip(full[:3] + full[4:], some[:3] + some[4:]):
+            assert set(b) == {*fields, "torque_command_nm"}
+            assert all(np.array_equal(a[k], b[k], equal_nan=True) and b[k].size == 200 for k in b)
