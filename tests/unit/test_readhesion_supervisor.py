@@ -304,11 +304,21 @@ def _force_59(n: float, mu_max: float, s_max: float, s: float) -> float:
 @settings(max_examples=200, deadline=None)
 @given(st.floats(0.05, 0.34), st.floats(0.04, 0.15), st.floats(0.5, 1.4), st.floats(0.03, 0.07))
 def test_the_two_point_peak_of_a_curve_59_is_its_s_max_from_below(mu_max, s_max, s_fall, s_hold):
-    """From exact forces of (59) at a slip far up the falling side and at the held slip: within 5 %
-    of s_max and never above it (the fall's F s is short of 2 N mu_max s_max by s^2 / (s_max^2 + s^2))."""
+    """From exact forces of (59) at a slip s_f up the falling side and at the held slip s_0: the fall's
+    F s_f is 2 N mu_max s_max k with k = s_f^2 / (s_max^2 + s_f^2), so the estimate is exactly
+    sqrt(k s_max^2 - (1 - k) s_0^2): never above s_max, and within 5 % of it where the fall goes far
+    beyond the peak (s_f >= 5 s_max, s_0 <= s_max: k >= 0.96). (A bound of 5 % everywhere failed
+    for s_max 0.15, s_f 0.5: 0.142.)"""
     n = 98_000.0
     est = two_point_peak(_force_59(n, mu_max, s_max, s_fall) * s_fall, _force_59(n, mu_max, s_max, s_hold), s_hold)
-    assert est <= s_max * (1.0 + 1e-12) and est == pytest.approx(s_max, rel=0.05)
+    k = s_fall * s_fall / (s_max * s_max + s_fall * s_fall)
+    closed = k * s_max * s_max - (1.0 - k) * s_hold * s_hold
+    if closed <= 0.0:
+        assert math.isnan(est)
+        return
+    assert est == pytest.approx(math.sqrt(closed), rel=1e-9) and est <= s_max * (1.0 + 1e-12)
+    if s_fall >= 5.0 * s_max and s_hold <= s_max:
+        assert est == pytest.approx(s_max, rel=0.05)
 
 
 def test_the_two_point_peak_refuses_points_that_describe_no_peak():
