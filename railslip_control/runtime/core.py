@@ -69,6 +69,7 @@ HEARTBEAT_NS = 1_000_000_000  # at 0 N m the watchdog repeats its command once a
 LATENCY_WINDOW_NS = 1_000_000_000  # latency p50/p99 over the last second of the node clock
 TICK_NS = 10_000_000  # the node calls tick() every 10 ms of wall time
 STALL_NS = 25_000_000  # a tick later than this after the previous one: the node was stalled
+LATE_NS = STALL_NS - TICK_NS  # an accepted wheel-speed sample older than this on arrival came late
 
 
 @dataclass(frozen=True)
@@ -135,6 +136,11 @@ class ControllerCore:
         # latency of the answers (node clock)
         self.latency: deque[tuple[int, int]] = deque()
         self.stalls: deque[tuple[int, int]] = deque(maxlen=200)  # (end on the node clock, length) [ns]
+        # accepted wheel-speed samples that arrived more than LATE_NS after their stamp (a transport
+        # that re-sent them, a stalled gateway): (arrival on the node clock, stamp to arrival) [ns],
+        # overlapping ones merged. They feed the wall watchdog on arrival, so a wall-time bound
+        # judged from stamps has to know them (docs/fail_safe.md, "Latency and load")
+        self.late_inputs: deque[tuple[int, int]] = deque(maxlen=200)
         self._last_tick_wall_ns: int | None = None
         self.missed_samples = 0
         self.samples_too_fast = 0
@@ -213,6 +219,8 @@ class ControllerCore:
             return self._try_step(force=False)
         if wall_ns is not None:
             self.last_trigger_wall_ns = wall_ns
+        if now_ns is not None and now_ns - sample.stamp_ns > LATE_NS:
+            self._note_late(sample.stamp_ns, now_ns)
         if self.last_trigger_ns is not None and 0 < sample.stamp_ns - self.last_trigger_ns < self.period_ns // 2:
             self.samples_too_fast += 1  # a flood: faster than the control period
         self.last_trigger_ns = sample.stamp_ns
@@ -221,6 +229,14 @@ class ControllerCore:
             self.missed_samples += (sample.stamp_ns - self.last_step_ns) // self.period_ns - 1
         self.pending = sample
         return out + self._try_step(force=False)
+
+    def _note_late(self, stamp_ns: int, now_ns: int) -> None:
+        late = self.late_inputs
+        if late and stamp_ns <= late[-1][0]:  # overlaps the last late interval: one interval
+            end, length = late.pop()
+            late.append((max(end, now_ns), max(end, now_ns) - min(end - length, stamp_ns)))
+        else:
+            late.append((now_ns, now_ns - stamp_ns))
 
     def offer_drive_state(self, drive, now_ns: int | None = None, wall_ns: int | None = None) -> list[StepOutput]:
         """Take one decoded drive_state (every input of one sample, one stamp): its entries are
@@ -624,6 +640,8 @@ class ControllerCore:
                ("supervisor.trips", str(sup.trips))]
         recent = [st for st in self.stalls if now_ns is None or st[0] >= now_ns - 3 * LATENCY_WINDOW_NS]
         kv.append(("stalls", ";".join(f"{end}:{length}" for end, length in recent)))  # node clock [ns]
+        recent = [st for st in self.late_inputs if now_ns is None or st[0] >= now_ns - 3 * LATENCY_WINDOW_NS]
+        kv.append(("late_inputs", ";".join(f"{end}:{length}" for end, length in recent)))  # node clock [ns]
         for topic, reasons in sorted(self.monitor.rejected.items()):
             for reason, count in sorted(reasons.items()):
                 kv.append((f"rejected.{topic}.{reason}", str(count)))

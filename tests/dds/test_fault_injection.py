@@ -246,18 +246,23 @@ def analyse(listener: Listener, phases: list[dict], cases) -> list[dict]:
 
 def stalls_of(listener) -> list[tuple[int, int]]:
     """The node's own account of its stalls (/diagnostics ``stalls``: its 10 ms timer ran late by
-    more than 15 ms): (start, end) on the node clock [ns]."""
+    more than 15 ms) and of its late inputs (``late_inputs``: accepted wheel-speed samples that
+    arrived more than 15 ms after their stamp, e.g. re-sent by the transport, which feed the
+    watchdog on arrival): (start, end) on the node clock [ns]."""
     seen = set()
     for *_, values in listener.diagnostics:
-        for item in filter(None, values.get("stalls", "").split(";")):
-            end, length = (int(x) for x in item.split(":"))
-            seen.add((end - length, end))
+        for key in ("stalls", "late_inputs"):
+            for item in filter(None, values.get(key, "").split(";")):
+                end, length = (int(x) for x in item.split(":"))
+                seen.add((end - length, end))
     return sorted(seen)
 
 
 def _stall_s(stalls: list[tuple[int, int]], start_ns: int, end_ns: int) -> float:
-    """How long the node was stalled within [start, end] (its own account, not its outputs: a
-    late watchdog is never excused). The loaded machine stalls processes for 0.1-0.6 s."""
+    """How long the node was stalled, or had its last inputs still arriving, within [start, end]
+    (its own account, not its outputs: a late watchdog is never excused). The loaded machine stalls
+    processes for 0.1-0.6 s; a sample the transport lost is re-sent on the writer's next heartbeat
+    (100 ms, config/dds/fastdds_profiles.xml)."""
     return sum(max(0, min(b, end_ns) - max(a, start_ns)) for a, b in stalls) * 1e-9
 
 

@@ -248,6 +248,30 @@ def test_wall_watchdog_in_real_time_holds_the_law_and_stamps_with_the_node_clock
     assert resumed[0].status == "ramping" and abs(resumed[0].command_nm) <= RAMP * 2e-3 + 1e-9  # dt: 2 periods
 
 
+def test_a_trigger_that_arrives_late_is_in_the_nodes_account_merged_and_reported():
+    """The wall watchdog counts from a sample's arrival: a wheel-speed sample re-sent by the
+    transport 110 ms after its stamp holds the torque that much longer than its stamp says. The
+    node says so in /diagnostics ``late_inputs`` (arrival:stamp-to-arrival, node clock), one
+    interval for a run of late samples; samples on time, or late by at most LATE_NS, are not in it."""
+    from railslip_control.runtime.core import LATE_NS
+
+    core = core_for("theorem3")
+    for k in range(1, 101):  # on time, and 15 ms late (not more than LATE_NS): not late
+        feed(core, k, wall_ns=k * MS, now_ns=k * MS + (LATE_NS if k == 50 else 0))
+    assert list(core.late_inputs) == []
+    for k in range(101, 111):  # samples 101-110 held back by the transport, delivered together at 211 ms
+        feed(core, k, wall_ns=211 * MS, now_ns=211 * MS)
+    assert core.tick(211 * MS + 100 * MS, 311 * MS) is None  # the watchdog counts from the arrival
+    feed(core, 111, wall_ns=230 * MS, now_ns=230 * MS)  # stamped before the last arrival: the same interval
+    assert list(core.late_inputs) == [(230 * MS, 129 * MS)]
+    for k in range(230, 250):
+        feed(core, k, wall_ns=k * MS, now_ns=k * MS)
+    feed(core, 250, wall_ns=280 * MS, now_ns=280 * MS)  # late again, later: a second interval
+    assert list(core.late_inputs) == [(230 * MS, 129 * MS), (280 * MS, 30 * MS)]
+    kv = dict(core.diagnostics(290 * MS)[2])
+    assert kv["late_inputs"] == f"{230 * MS}:{129 * MS};{280 * MS}:{30 * MS}"
+
+
 def test_frozen_clock_watchdog_never_touches_the_law_in_lockstep():
     """Under sim time a wall-clock stall (a slow lockstep) publishes ramps that carry the last
     answered stamp, and leaves the law alone: afterwards the loop goes on exactly as without it."""
