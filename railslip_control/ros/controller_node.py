@@ -69,7 +69,8 @@ from railslip_msgs_py.ros.hot_path import (
     quiet_publisher,
 )
 from railslip_msgs_py.ros.parameters import declare_table
-from railslip_msgs_py.ros.qos import command_qos, control_qos, output_qos, use_shipped_dds_profile
+from railslip_msgs_py.ros import node_main
+from railslip_msgs_py.ros.qos import command_qos, control_qos, output_qos
 
 TICK_S = 0.01  # the watchdog's tick on the steady clock [s]
 ACK_TIMEOUT_S = 0.5  # how long the last 0 N m waits for the subscribers' acknowledgement [s]
@@ -474,8 +475,7 @@ class _Stop(Exception):
 def main(args: list[str] | None = None) -> int:
     # rclpy's own handlers would shut the context down before we can send the last 0 N m:
     # install ours, which only end the spin; the context goes down after the last command.
-    use_shipped_dds_profile()  # before the participant exists: Fast DDS reads it then
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    node_main.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     stop = Future()
 
     def on_signal(signum, frame) -> None:

@@ -27,7 +27,6 @@ import threading
 import time
 
 import can
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import AccelStamped, TwistStamped, Vector3Stamped
 from rclpy.clock import Clock, ClockType
@@ -48,7 +47,8 @@ from railslip_msgs_py.gateways.can_codec import (
     SignalMap,
     load_dbc,
 )
-from railslip_msgs_py.ros.qos import control_qos, sample_qos, use_shipped_dds_profile
+from railslip_msgs_py.ros.qos import control_qos, sample_qos
+from railslip_msgs_py.ros import node_main
 from railslip_msgs_py.ros.node_main import run_node
 from railslip_msgs_py.ros.parameters import declare_values
 
@@ -484,8 +484,7 @@ class CanGatewayNode(Node):
 
 
 def main(args: list[str] | None = None) -> int:
-    use_shipped_dds_profile()  # before the participant exists: Fast DDS reads it then
-    rclpy.init(args=args)
+    node_main.init(args=args)
     return run_node(GP.CAN_GATEWAY_NODE, CanGatewayNode, close=CanGatewayNode.close)
 
 

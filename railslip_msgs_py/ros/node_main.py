@@ -4,7 +4,7 @@
 One place for what every node does on the way out: Ctrl-C / an external shutdown end it quietly
 (exit 0), a ``SystemExit`` from the node (bad parameters) prints ``<name>: <reason>`` on stderr and
 exits 2, and the node is closed (``close``), destroyed and the context shut down in every case.
-``rclpy.init`` stays with the caller (signal handling differs between nodes).
+The caller starts rclpy with :func:`init` (its arguments, e.g. signal handling, differ between nodes).
 """
 
 from __future__ import annotations
@@ -17,6 +17,16 @@ from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 
 N = TypeVar("N", bound=Node)
+
+
+def init(**kwargs) -> None:
+    """``rclpy.init(**kwargs)`` with railslip's Fast DDS defaults set first
+    (:func:`railslip_msgs_py.ros.qos.use_shipped_dds_profile`: the participant reads them when it
+    is created). Every railslip process that starts rclpy does it here."""
+    from railslip_msgs_py.ros.qos import use_shipped_dds_profile
+
+    use_shipped_dds_profile()
+    rclpy.init(**kwargs)
 
 
 def run_node(name: str, make_node: Callable[[], N], spin: Callable[[N], object] = rclpy.spin,

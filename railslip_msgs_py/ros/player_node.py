@@ -25,7 +25,7 @@ from rclpy.utilities import remove_ros_args
 from railslip_msgs_py.bag.mcap_bag import BagError, BagReader
 from railslip_msgs_py.bag.node_parameters import PLAYER_OPTIONS, option_flag
 from railslip_msgs_py.contract.parameters import validate
-from railslip_msgs_py.ros.qos import use_shipped_dds_profile
+from railslip_msgs_py.ros import node_main
 from railslip_msgs_py.ros.recorder_node import message_class
 
 
@@ -96,8 +96,7 @@ def main(argv: list[str] | None = None) -> int:
     reasons = validate(PLAYER_OPTIONS, {spec.name: getattr(args, spec.name) for spec in PLAYER_OPTIONS})
     if reasons:
         parser.error("; ".join(reasons))
-    use_shipped_dds_profile()  # before the participant exists: Fast DDS reads it then
-    rclpy.init(args=argv)
+    node_main.init(args=argv)
     try:
         count = play(args.bag, args.rate, tuple(args.exclude), args.start_delay_s, tuple(args.wait_for))
         print(f"played {count} messages from {args.bag}")

@@ -40,8 +40,8 @@ from railslip_msgs_py.bag.mcap_bag import INFINITE_DURATION, BagError, BagWriter
 from railslip_msgs_py.bag.node_parameters import DEFAULT_TOPICS, RECORDER_PARAMETERS  # noqa: F401
 from railslip_msgs_py.bag.qos_adaptation import adapt_request_to_offers
 from railslip_msgs_py.contract.parameters import validate
+from railslip_msgs_py.ros import node_main
 from railslip_msgs_py.ros.parameters import declare_table
-from railslip_msgs_py.ros.qos import use_shipped_dds_profile
 
 
 def _duration(d) -> dict:
@@ -161,8 +161,7 @@ def main(args: list[str] | None = None) -> int:
     """Record until SIGINT/SIGTERM, then drain: take every message the DDS readers already hold
     (a publisher's acknowledged messages may still wait in the reader's history) before the
     bag is closed, so that what was delivered before the signal is in the bag."""
-    use_shipped_dds_profile()  # before the participant exists: Fast DDS reads it then
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    node_main.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     stop = []
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda number, frame: stop.append(number))

@@ -20,7 +20,6 @@ import signal
 import sys
 import time
 
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Vector3Stamped
 from rclpy.clock import Clock, ClockType
@@ -32,7 +31,8 @@ from std_msgs.msg import Float64MultiArray
 from railslip_control.runtime.parameters import current_map
 from railslip_msgs_py.contract import messages as C
 from railslip_msgs_py.gateways import ros2_control as R
-from railslip_msgs_py.ros.qos import control_qos, sample_qos, use_shipped_dds_profile
+from railslip_msgs_py.ros.qos import control_qos, sample_qos
+from railslip_msgs_py.ros import node_main
 from railslip_msgs_py.ros.node_main import run_node
 from railslip_msgs_py.ros.parameters import declare_values
 
@@ -155,8 +155,7 @@ def _interrupt(signum, frame):
 
 def main(args: list[str] | None = None) -> int:
     # SIGINT/SIGTERM as KeyboardInterrupt with the context still up, so that the last 0 N m goes out
-    use_shipped_dds_profile()  # before the participant exists: Fast DDS reads it then
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    node_main.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     signal.signal(signal.SIGINT, _interrupt)
     signal.signal(signal.SIGTERM, _interrupt)
     return run_node(R.ADAPTER_NODE, Ros2ControlAdapter, close=_leave_with_zero)

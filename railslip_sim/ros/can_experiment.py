@@ -34,7 +34,6 @@ from railslip_control.paths import config_dir
 from railslip_control.runtime.parameters import CONTROLLER_NODE
 from railslip_msgs_py.contract.parameters import BASE_PARAMS_FILE, read_params_files
 from railslip_msgs_py.contract.names import GROUND_TRUTH_FIELDS
-from railslip_msgs_py.ros.qos import use_shipped_dds_profile
 from railslip_sim.evaluation.metrics import run_metrics
 from railslip_sim.evaluation.trace_assembly import TraceAssembler
 from railslip_sim.gateways.can_drive_ecu import DriveEcu
@@ -88,8 +87,9 @@ def run_can(scenario_path: Path, controller_path: Path, log_dir: Path, n_axles: 
     else:
         nodes = [(ns, [f"axle_joint:={joint}"]) for joint, ns in zip(joints, namespaces)]
     channel = f"railslip_can_{os.getpid()}_{domain_id}"
-    use_shipped_dds_profile()  # before the participant exists: Fast DDS reads it then
-    rclpy.init(domain_id=domain_id)
+    from railslip_msgs_py.ros import node_main
+
+    node_main.init(domain_id=domain_id)
     procs: list[subprocess.Popen] = []
     logs = []
     gateway = monitor = ecu_bus = None

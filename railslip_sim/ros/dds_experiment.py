@@ -72,9 +72,10 @@ class Monitor:
         from sensor_msgs.msg import JointState
 
         from railslip_msgs_py.contract import messages as C
+        from railslip_msgs_py.ros import node_main
 
         self.rclpy = rclpy
-        rclpy.init(signal_handler_options=SignalHandlerOptions.NO)  # main() owns SIGINT/SIGTERM
+        node_main.init(signal_handler_options=SignalHandlerOptions.NO)  # main() owns SIGINT/SIGTERM
         self.node = rclpy.create_node("railslip_monitor")
         self.assembler = TraceAssembler()
         self.latest_ns = 0
@@ -221,11 +222,11 @@ def run_ros(scenario_path: Path, controller_path: Path, run_dir: Path, mode: str
             if progress is not None:
                 progress(1.0)
     finally:
-        for proc in reversed(procs):  # simulator, controller, then the recorder: it sees the last messages
-            # the recorder drains for up to DRAIN_MAX_S after the signal: killed sooner, its bag had
-            # no summary (a recorder stopped 75 % of the time under a CPU hog, seen in the tests)
-            from railslip_msgs_py.ros.recorder_node import DRAIN_MAX_S
+        # the recorder drains for up to DRAIN_MAX_S after the signal: killed sooner, its bag had no
+        # summary (a recorder stopped 75 % of the time under a CPU hog, seen in the tests)
+        from railslip_msgs_py.ros.recorder_node import DRAIN_MAX_S
 
+        for proc in reversed(procs):  # simulator, controller, then the recorder: it sees the last messages
             stop(proc, DRAIN_MAX_S + 5.0 if record and proc is procs[0] else 5.0)
         monitor.close()
     traces = monitor.assembler.traces()

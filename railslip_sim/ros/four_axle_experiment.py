@@ -74,9 +74,10 @@ class FourAxleMonitor:
         from sensor_msgs.msg import JointState
 
         from railslip_msgs_py.contract import messages as C
+        from railslip_msgs_py.ros import node_main
 
         self.rclpy, self.joints = rclpy, joints
-        rclpy.init(signal_handler_options=SignalHandlerOptions.NO)  # the job's own handling of Ctrl-C
+        node_main.init(signal_handler_options=SignalHandlerOptions.NO)  # the job's own handling of Ctrl-C
         self.node = rclpy.create_node("railslip_four_axle_monitor")
         self.truth: dict[int, dict[str, float]] = {}
         self.commands: dict[int, dict[str, float]] = {}

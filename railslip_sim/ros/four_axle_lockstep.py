@@ -60,7 +60,8 @@ def simulator_main(argv: list[str] | None = None) -> int:
     from sensor_msgs.msg import JointState
 
     from railslip_msgs_py.contract import messages as C
-    from railslip_msgs_py.ros.qos import command_qos, sample_qos, use_shipped_dds_profile
+    from railslip_msgs_py.ros import node_main
+    from railslip_msgs_py.ros.qos import command_qos, sample_qos
     from railslip_sim.plants.four_axle import FourAxleLocomotive
     from railslip_sim.scenarios import four_axle as F
 
@@ -69,8 +70,7 @@ def simulator_main(argv: list[str] | None = None) -> int:
     plant.reset(sc.v0_m_s, sc.s0)
     period_ns = int(round(sc.control_period_s * NS))
     readers = 4 if args.layout == "per_axle" else 1
-    use_shipped_dds_profile()  # before the participant exists: Fast DDS reads it then
-    rclpy.init()
+    node_main.init()
     node = rclpy.create_node("railslip_four_axle_simulator")
     answers: dict[int, dict[str, float]] = {}
 

@@ -28,7 +28,6 @@ import sys
 import time
 
 import numpy as np
-import rclpy
 from geometry_msgs.msg import AccelStamped, TwistStamped, Vector3Stamped
 from rclpy.duration import Duration
 from rclpy.executors import SingleThreadedExecutor
@@ -50,8 +49,9 @@ from railslip_msgs_py.ros.hot_path import (
 from railslip_control.paths import config_dir
 from railslip_msgs_py.contract.parameters import BASE_PARAMS_FILE, validate
 from railslip_msgs_py.ros.parameters import declare_base, declare_table, descriptor
+from railslip_msgs_py.ros import node_main
 from railslip_msgs_py.ros.node_main import run_node
-from railslip_msgs_py.ros.qos import command_qos, output_qos, sample_qos, use_shipped_dds_profile
+from railslip_msgs_py.ros.qos import command_qos, output_qos, sample_qos
 from railslip_sim.plants.registry import plant_entry
 from railslip_sim.scenarios.loader import build_scenario, scenario_parameters, simulator_parameters
 
@@ -409,15 +409,12 @@ class SimulatorNode(Node):
         by then is named in a warning, not dropped in silence."""
         deadline = time.monotonic() + timeout_s
         waiting = []
-        for name, pub in (("ground_truth", self.truth_pub), ("drive_state", self.drive_pub),
-                          ("wheel_speed", self.wheel_pub), ("vehicle_velocity", self.velocity_pub),
-                          ("vehicle_acceleration", self.accel_pub), ("motor_current", self.current_pub),
-                          ("desired_slip", self.slip_pub), ("traction_demand", self.demand_pub),
-                          ("clock", self.clock_pub)):
+        for pub in (self.truth_pub, self.drive_pub, self.wheel_pub, self.velocity_pub, self.accel_pub,
+                    self.current_pub, self.slip_pub, self.demand_pub, self.clock_pub):
             if pub is not None and pub.get_subscription_count():
                 left = max(0.0, deadline - time.monotonic())
                 if not pub.wait_for_all_acked(Duration(nanoseconds=int(left * 1e9))):
-                    waiting.append(name)
+                    waiting.append(pub.topic_name)
         if waiting:
             self.get_logger().warning(
                 f"exiting with samples not acknowledged after {timeout_s:g} s on {', '.join(waiting)}: "
@@ -437,8 +434,7 @@ class SimulatorNode(Node):
 
 
 def main(args: list[str] | None = None) -> int:
-    use_shipped_dds_profile()  # before the participant exists: Fast DDS reads it then
-    rclpy.init(args=args)
+    node_main.init(args=args)
     return run_node("railslip_simulator", SimulatorNode, spin=_run)
 
 

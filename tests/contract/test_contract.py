@@ -121,6 +121,18 @@ def test_input_monitor_rules():
     assert mon.stale(21_000_001) == ["vehicle_velocity: 20.0 ms old", "motor_current: 20.0 ms old"]
 
 
+def test_every_process_starts_rclpy_through_node_main_init():
+    """rclpy is started in one place, railslip_msgs_py.ros.node_main.init, which sets railslip's
+    Fast DDS profile first (a 100 ms writer heartbeat: docs/contract.md): a node that called
+    rclpy.init itself would run on Fast DDS's 3 s and lose a stalled recorder's samples again."""
+    starts = [(path.relative_to(REPO).as_posix(), i + 1)
+              for package in ("railslip_control", "railslip_sim", "railslip_msgs_py")
+              for path in sorted((REPO / package).rglob("*.py"))
+              for i, line in enumerate(path.read_text().splitlines())
+              if re.search(r"\brclpy\.init\(", line) and not line.lstrip().startswith(("#", '"""', "``"))]
+    assert starts == [("railslip_msgs_py/ros/node_main.py", 29)], starts
+
+
 def test_no_rclpy_outside_the_ros_rooms():
     """Laws, plants, estimators, evaluation and the bag format are pure: only modules in a */ros/
     subpackage import rclpy (or a module that does). Checked by importing every other module in a
