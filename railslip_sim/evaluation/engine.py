@@ -70,8 +70,8 @@ def dask_client(scheduler: str | None = None, workers: int | None = None) -> Ite
 
 def run_tasks(fn: Callable[[Any], Any], items: Sequence[Any], client,
               progress: Callable[[int, int, TaskOutcome], None] | None = None,
-              batch_size: int | None = 1, batch_fn: Callable[[Sequence[Any]], list] | None = None
-              ) -> list[TaskOutcome]:
+              batch_size: int | None = 1, batch_fn: Callable[[Sequence[Any]], list] | None = None,
+              granule: int = 1) -> list[TaskOutcome]:
     """``fn(item)`` for every item on ``client``; outcomes in the items' order.
 
     ``fn`` must be importable by the workers (a module-level function). ``progress(done, total,
@@ -82,14 +82,16 @@ def run_tasks(fn: Callable[[Any], Any], items: Sequence[Any], client,
     per-task work (scheduler, client, transfers: milliseconds on a loaded 2-core machine) per item,
     which is more than a compiled sweep case takes. ``batch_fn(items)``, if given, runs a task of more
     than one item instead of calling ``fn`` on each (the sweep runs a task's cases in lock step); it
-    returns :func:`run_batch`'s (value, error) pairs and must not raise for one item."""
+    returns :func:`run_batch`'s (value, error) pairs and must not raise for one item. ``granule``: with
+    ``batch_size=None``, the tasks hold multiples of it (but one): a ``batch_fn`` that runs its items in
+    lanes of that width (the sweep's compiled batch: 16) wastes no lane."""
     from distributed import as_completed
 
     if not items:
         return []
     items = list(items)
     if batch_size is None:
-        sizes = task_sizes(len(items), _threads(client))
+        sizes = task_sizes(len(items), _threads(client), granule)
     else:
         size = max(1, int(batch_size))
         sizes = [size] * (len(items) // size) + ([len(items) % size] if len(items) % size else [])
@@ -146,21 +148,32 @@ def batch_size_for(n_items: int, client) -> int:
     return max(1, n_items // (8 * _threads(client)))
 
 
-def task_sizes(n_items: int, threads: int) -> list[int]:
+def task_sizes(n_items: int, threads: int, granule: int = 1) -> list[int]:
     """Items per task, in the order they are submitted (and run: Dask runs them first come, first
     served), for ``batch_size=None``: about eight tasks per worker thread of :func:`batch_size_for`'s
     size, the last ones shorter, a half and then a quarter of it, one of each per thread (not below 8
     items), so that the threads run out of work at about the same time. With equal tasks a thread that
     took the last one finishes up to a whole task after the other threads, which then idle (half a task on
-    average: 2-5 % of a 1 000-case sweep on two cores)."""
-    threads = max(1, threads)
-    size = max(1, n_items // (8 * threads))
-    tail = [part for part in (size // 2, size // 4) if part >= 8 for _ in range(threads)]
-    body = n_items - sum(tail)
+    average: 2-5 % of a 1 000-case sweep on two cores).
+
+    ``granule`` > 1: every size is a multiple of it, the size rounded to the nearest one (at least one
+    granule), but the first task, which is short by what ``n_items`` lacks of a whole granule. A batch
+    that runs its items in lanes of ``granule`` pays for whole lanes: 61 cases cost what 64 do, 15 about
+    what 16 do (the sweep's compiled batch, whose lanes are 16 wide)."""
+    threads, granule = max(1, threads), max(1, granule)
+    units = -(-n_items // granule)  # whole granules; the last one short by `short` items
+    short = units * granule - n_items
+    size = max(1, round(n_items / (8 * threads) / granule)) if granule > 1 else max(1, n_items // (8 * threads))
+    least = -(-8 // granule)  # a tail task holds at least 8 items
+    tail = [part for part in (size // 2, size // 4) if part >= least for _ in range(threads)]
+    body = units - sum(tail)
     if body < size:  # too few items for a shorter tail
-        tail, body = [], n_items
+        tail, body = [], units
     count = max(1, round(body / size))
-    return [body // count + (1 if j < body % count else 0) for j in range(count)] + tail
+    sizes = [(body // count + (1 if j < body % count else 0)) * granule for j in range(count)] + \
+        [part * granule for part in tail]
+    sizes[0] -= short
+    return sizes
 
 
 def progress_bar(label: str, is_failure: Callable[[TaskOutcome], bool] | None = None

@@ -487,12 +487,14 @@ def plot(sweep: Sweep, rows: list[dict[str, Any]], folder: Path) -> list[Path]:
 def run_sweep(sweep: Sweep, scheduler: str | None = None, workers: int | None = None, progress=None,
               batch_size: int | None = None) -> list:
     """Every case on the Dask engine; outcomes in case order (see engine.run_tasks; ``batch_size``
-    cases per task, None: about eight tasks per worker). The results do not depend on the batching."""
+    cases per task, None: about eight tasks per worker, in multiples of the compiled batch's lanes). The
+    results do not depend on the batching."""
     from railslip_sim.evaluation.engine import dask_client, run_tasks
+    from railslip_sim.scenarios.kernel import LANES
 
     with dask_client(scheduler, workers) as client:
         return run_tasks(run_sweep_case, sweep.cases, client, progress, batch_size=batch_size,
-                         batch_fn=run_sweep_cases)
+                         batch_fn=run_sweep_cases, granule=LANES)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -1112,6 +1112,7 @@ R_LP = R_LS + S_COUNT
 # loops' accesses are a constant distance apart and vectorise without run-time alias checks
 _NC = 16
 _WBLOCK = W_ROWS * _NC
+LANES = _NC  # a batch of n cases costs what one of n rounded up to a multiple of LANES does (engine.task_sizes)
 
 
 if compiled.AVAILABLE:

@@ -49,14 +49,19 @@ def main() -> int:
     try:
         from railslip_sim.evaluation.engine import task_sizes
     except ImportError:  # an older tree (A/B runs): equal tasks
-        def task_sizes(n, threads):
+        def task_sizes(n, threads, granule=1):
             size = max(1, n // (8 * threads))
             return [size] * (n // size) + ([n % size] if n % size else [])
+    try:  # the tasks in multiples of the compiled batch's lanes, as sweep.run_sweep submits them
+        from railslip_sim.scenarios.kernel import LANES
+        lanes = {"granule": LANES}
+    except ImportError:  # an older tree (A/B runs)
+        LANES, lanes = 1, {}
 
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--cases", type=int, default=1000)
     parser.add_argument("--serial", type=int, default=10, help="cases run one by one for the baseline")
-    parser.add_argument("--serial-batch", type=int, default=62, help="cases run as one batched task in this process")
+    parser.add_argument("--serial-batch", type=int, default=64, help="cases run as one batched task in this process")
     parser.add_argument("--workers", type=int, default=None)
     parser.add_argument("--batch", type=int, default=None, help="cases per task (default: about 8 tasks per worker)")
     parser.add_argument("--rounds", type=int, default=1, help="cluster runs of each path, alternating")
@@ -95,7 +100,8 @@ def main() -> int:
                     cpu0 = client.run(time.process_time)
                     t0 = time.perf_counter()
                     outcomes = run_tasks(S.run_sweep_case, sweep.cases, client, batch_size=args.batch,
-                                         batch_fn=S.run_sweep_cases if path == "lock step" else None)
+                                         batch_fn=S.run_sweep_cases if path == "lock step" else None,
+                                         **(lanes if path == "lock step" else {}))
                     wall = time.perf_counter() - t0
                     cpu1 = client.run(time.process_time)  # the workers' CPU over the run, per case (load-robust)
                     rows.append((path, wall, outcomes, sum(cpu1[w] - cpu0[w] for w in cpu0) / len(sweep.cases)))
@@ -106,8 +112,8 @@ def main() -> int:
                 single = run_tasks(S.run_sweep_case, sweep.cases, client, batch_size=1)
                 t_single = time.perf_counter() - t0
                 assert same(single, first)
-        batch = args.batch or "/".join(map(str, sorted(set(task_sizes(len(sweep.cases), args.workers or os.cpu_count())),
-                                                       reverse=True)))
+        sizes = task_sizes(len(sweep.cases), args.workers or os.cpu_count(), *([LANES] if lanes else []))
+        batch = args.batch or "/".join(map(str, sorted(set(sizes), reverse=True)))
     ok = [o.value for o in first if o.ok]
     simulated = sum(r["simulated_s"] for r in ok)
     workers = args.workers or os.cpu_count()

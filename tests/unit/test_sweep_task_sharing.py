@@ -244,6 +244,38 @@ def test_the_compiled_sum_is_numpys_sum_for_every_length():
     assert CJ.numpy_sum(np.array([-0.0, -0.0]), 2).hex() == float(np.sum(np.array([-0.0, -0.0]))).hex()
 
 
+@settings(max_examples=200, deadline=None)
+@given(n=st.integers(1, 20_000), threads=st.integers(1, 16), granule=st.sampled_from([2, 8, 16, 32]))
+def test_the_default_task_sizes_come_in_whole_lanes_but_the_first(n, threads, granule):
+    """engine.task_sizes with a granule (the sweep's: the compiled batch's LANES): every item once, every
+    task a multiple of the granule but the first, which is short by what n lacks of a whole granule (so
+    n rounded up to whole granules is what the tasks pay for: no task but one pays for idle lanes); the
+    body about n / (8 threads) rounded to whole granules, the tail a half and a quarter of it."""
+    from railslip_sim.evaluation.engine import task_sizes
+
+    sizes = task_sizes(n, threads, granule)
+    assert sum(sizes) == n and all(s >= 1 for s in sizes)
+    assert all(s % granule == 0 for s in sizes[1:])
+    assert sizes[0] % granule == n % granule
+    size = max(1, round(n / (8 * threads) / granule))  # in granules
+    tail = [part for part in (size // 2, size // 4) if part >= -(-8 // granule) for _ in range(threads)]
+    if -(-n // granule) - sum(tail) < size:
+        tail = []
+    body = [-(-s // granule) for s in sizes[:len(sizes) - len(tail)]]
+    assert [s // granule for s in sizes[len(body):]] == tail
+    assert max(body) - min(body) <= 1 and abs(max(body) - size) <= max(1, size // 2)
+
+
+def test_the_sweep_submits_whole_lanes_of_the_compiled_batch():
+    """The compiled batch works in blocks of _NC cases (W's layout); LANES, what sweep.run_sweep passes
+    as the granule, is that block: 1 000 cases on two threads go as 72, 64 x 13, 32, 32, 16, 16."""
+    from railslip_sim.evaluation.engine import task_sizes
+    from railslip_sim.scenarios import kernel
+
+    assert kernel.LANES == kernel._NC == 16
+    assert task_sizes(1000, 2, kernel.LANES) == [72] + [64] * 13 + [32, 32, 16, 16]
+
+
 @settings(max_examples=100, deadline=None)
 @given(n=st.integers(1, 20_000), threads=st.integers(1, 16))
 def test_the_default_task_sizes_cover_every_item_once_with_a_shorter_tail(n, threads):
