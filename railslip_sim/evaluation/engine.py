@@ -58,8 +58,14 @@ def dask_client(scheduler: str | None = None, workers: int | None = None) -> Ite
     n = workers or os.cpu_count() or 1
     if n < 1:
         raise ValueError(f"workers must be >= 1, got {n}")
-    cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
-                           silence_logs=logging.ERROR)
+    import dask
+
+    # no dashboard, so nothing reads the workers' statistical profiler: off, it no longer samples the running
+    # task's stack every 10 ms (an idle worker's CPU 30 -> 18 ms a second here). The workers take the
+    # config with them when they start.
+    with dask.config.set({"distributed.worker.profile.enabled": False}):
+        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
+                               silence_logs=logging.ERROR)
     client = Client(cluster)
     try:
         yield client

@@ -133,3 +133,19 @@ def test_a_case_re_run_alone_gives_its_row(local_run, sweep_file, capsys):
     again = dict(zip(header.split(","), values.split(",")))
     again.pop("wall_s")
     assert again == case
+
+
+def test_the_local_cluster_runs_its_workers_without_the_statistical_profiler():
+    """engine.dask_client's local cluster has no dashboard, so nothing reads the workers' statistical
+    profiler: its workers start with it off (it sampled the running task's stack every 10 ms), and the
+    caller's own Dask config is left as it was."""
+    import dask
+    import distributed  # noqa: F401 - its defaults are in dask.config from here on
+
+    from railslip_sim.evaluation.engine import dask_client
+
+    before = dask.config.get("distributed.worker.profile.enabled")
+    with dask_client(workers=1) as client:
+        seen = client.run(dask.config.get, "distributed.worker.profile.enabled")
+    assert list(seen.values()) == [False]
+    assert dask.config.get("distributed.worker.profile.enabled") == before is True
