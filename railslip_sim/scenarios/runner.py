@@ -188,10 +188,11 @@ def run_closed_loops(runs, scenarios, wall_s: list | None = None, reuse: bool = 
     state as ``run_closed_loop`` gives it alone, whatever else is in the batch:
     tests/unit/test_kernel_batch.py; a batch's traces are views into one block per batch) or the
     exception it raised. ``wall_s``, if given, is filled with each run's share of the wall time.
-    ``reuse``: the batch's block is the one of the last such call when it is large enough (a new one
-    costs ~0.4 ms of page faults a 5 s case): the traces are then valid only until the next such call
-    in the same thread. ``fields``: the trace fields a batch keeps (names of TRACE_FIELDS; torque_command_nm
-    is always kept), to spare the others' memory traffic when only some are read (the sweep's judgement:
+    ``reuse``: the batches' blocks are parts of one block held from the last such call in this thread,
+    when it is large enough (a new one costs ~0.4 ms of page faults a 5 s case), a separate part for
+    each batch of the call: the traces are then valid only until the next such call in the same thread.
+    ``fields``: the trace fields a batch keeps (names of TRACE_FIELDS; torque_command_nm is always kept),
+    to spare the others' memory traffic when only some are read (the sweep's judgement:
     0.38 -> 0.34 us a case and period with one field's traffic instead of 31, A/B); a run outside a batch
     returns all of them. ``batches``, if given, is filled with one ``(members, block, names, steps)`` per
     lock-step batch: the runs' indices, the block (members x steps x fields ``names``) their traces are
@@ -209,19 +210,31 @@ def run_closed_loops(runs, scenarios, wall_s: list | None = None, reuse: bool = 
     for i, ((plant, law, est, sup), scenario) in enumerate(zip(runs, scenarios)):
         key = K.batch_key(plant, law, scenario, est, sup) if K.compiled.enabled() else None
         groups.setdefault(("one", i) if key is None else key, []).append(i)
+    def batched(key, members):
+        return key[0] != "one" and len(members) >= K.BATCH_MIN
+
+    def shape_of(members):
+        scenario = scenarios[members[0]]
+        return len(members), int(round(scenario.duration_s / scenario.control_period_s)), len(names)
+
+    if reuse:  # one held block for the whole call, each batch its own part of it: every batch's traces stay
+        # valid until the next call (a batch reusing another's part overwrote the traces of the first: a task of
+        # two laws judged both with the second's, in every sweep of more than one law before 2026-12-15)
+        need = sum(math.prod(shape_of(m)) for key, m in groups.items() if batched(key, m))
+        held = getattr(_REUSED, "block", None)
+        if need and (held is None or held.size < need):
+            held = _REUSED.block = np.empty(need)
+        offset = 0
     for key, members in groups.items():
         started = time.perf_counter()
-        if key[0] != "one" and len(members) >= K.BATCH_MIN:
-            scenario = scenarios[members[0]]
-            n = int(round(scenario.duration_s / scenario.control_period_s))
-            shape = (len(members), n, len(names))
+        if batched(key, members):
+            shape = shape_of(members)
             if not reuse:
                 blocks = np.empty(shape)
             else:
-                held = getattr(_REUSED, "block", None)
-                if held is None or held.size < shape[0] * n * shape[2]:
-                    held = _REUSED.block = np.empty(shape)
-                blocks = held.reshape(-1)[:shape[0] * n * shape[2]].reshape(shape)
+                size = math.prod(shape)
+                blocks = held[offset:offset + size].reshape(shape)
+                offset += size
             try:
                 done = K.run_kernel_batch([runs[i] for i in members], scenario, blocks, columns)
             except Exception as exc:  # noqa: BLE001 - every run of the batch reports it, none is dropped

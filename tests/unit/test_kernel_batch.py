@@ -205,6 +205,22 @@ def test_reused_trace_blocks_are_per_thread_and_give_the_same_traces():
     assert not errors, errors
 
 
+def test_two_batches_in_one_reused_call_keep_their_own_traces():
+    """run_closed_loops(reuse=True) with two lock-step batches in one call (a sweep task of two laws, the
+    cases interleaved as a sweep file lists them): every run's traces equal its traces alone. The second
+    batch once took the first's part of the reused block, so the first law's runs returned the second's."""
+    case = dict(gain_scale=1.0, noise=(0.02, 0.01, 0.0), band=0.0, encoder=0.0, delay=0.0, outliers=0.0, accel=0.0,
+                lag=0.3, ck=False, mass=20000.0, mu=0.3, rail_mu=(0.1, 0.3), v0=12.0)
+    scenario = scenario_for(False)
+    makes = [make_case(law, {**case, "seed": i, "mass": 18000.0 + 500.0 * i}, False, False, "kalman", True)
+             for i in range(5) for law in ("theorem3", "theorem6")]
+    alone = [run_closed_loops([m()], [scenario])[0] for m in makes]
+    for _ in range(2):  # a fresh held block, then the one held from the call before
+        together = run_closed_loops([m() for m in makes], [scenario] * len(makes), reuse=True)
+        for a, b in zip(together, alone):
+            assert all(np.array_equal(a[k], b[k], equal_nan=True) for k in b)
+
+
 def test_a_batch_keeping_only_some_trace_fields_gives_those_fields_bit_for_bit():
     """run_closed_loops(fields=) (the sweep keeps what its judgement reads): the kept fields (and the
     command, always kept) equal the full run's, the others are not returned, in a batch of the vectorised

@@ -244,6 +244,22 @@ def test_the_compiled_sum_is_numpys_sum_for_every_length():
     assert CJ.numpy_sum(np.array([-0.0, -0.0]), 2).hex() == float(np.sum(np.array([-0.0, -0.0]))).hex()
 
 
+def test_a_task_of_the_shipped_two_law_sweep_gives_every_case_its_own_row():
+    """sweep.run_sweep_cases on the first 16 cases of config/sweeps/ep07_gain_and_adhesion.yaml (Theorem 3
+    and Theorem 6 interleaved: two lock-step batches in one task) gives each case the row run_sweep_case
+    gives it alone, every field but the wall time. Before 2026-12-15 the Theorem 3 cases of such a task
+    were judged on Theorem 6's traces (the reused trace block)."""
+    from railslip_sim.evaluation import sweep as S
+
+    cases = S.load_sweep(CONFIG / "sweeps" / "ep07_gain_and_adhesion.yaml").cases[:16]
+    assert {c.law for c in cases} == {"theorem3", "theorem6"}
+    together = S.run_sweep_cases(cases)
+    for case, (value, error) in zip(cases, together):
+        assert error == ""
+        alone = S.run_sweep_case(case)
+        assert {k: v for k, v in value.items() if k != "wall_s"} == {k: v for k, v in alone.items() if k != "wall_s"}
+
+
 @settings(max_examples=200, deadline=None)
 @given(n=st.integers(1, 20_000), threads=st.integers(1, 16), granule=st.sampled_from([2, 8, 16, 32]))
 def test_the_default_task_sizes_come_in_whole_lanes_but_the_first(n, threads, granule):
