@@ -228,6 +228,7 @@ def run_closed_loops(runs, scenarios, wall_s: list | None = None, reuse: bool = 
     for key, members in groups.items():
         started = time.perf_counter()
         if batched(key, members):
+            scenario = scenarios[members[0]]  # the batch's (one batch_key: one timing, reference and stop)
             shape = shape_of(members)
             if not reuse:
                 blocks = np.empty(shape)

@@ -248,3 +248,23 @@ def test_a_batch_keeping_only_some_trace_fields_gives_those_fields_bit_for_bit()
         for a, b in zip(full[:3] + full[4:], some[:3] + some[4:]):
             assert set(b) == {*fields, "torque_command_nm"}
             assert all(np.array_equal(a[k], b[k], equal_nan=True) and b[k].size == 200 for k in b)
+
+
+@pytest.mark.parametrize("reuse", [False, True])
+def test_batches_of_different_scenarios_in_one_call_each_run_their_own_scenario(reuse):
+    """run_closed_loops with two lock-step batches whose scenarios differ (traction, then braking with its
+    own reference and stop; a sweep task of a swept s_d, stop or period): every run equals its run alone.
+    Every batch once ran with the call's last scenario (the loop variable left from grouping the runs), so
+    the traction batch tracked the braking reference and stopped at its stop speed."""
+    case = dict(gain_scale=1.0, noise=(0.02, 0.01, 0.0), band=0.0, encoder=0.0, delay=0.0, outliers=0.0, accel=0.0,
+                lag=0.3, ck=False, mass=20000.0, mu=0.3, rail_mu=(0.1, 0.3), v0=12.0)
+    makes, scenarios = [], []
+    for braking in (False, True):
+        for i in range(K.BATCH_MIN):
+            makes.append(make_case("theorem3", {**case, "seed": i}, braking, False, "kalman", True))
+            scenarios.append(scenario_for(braking))
+    runs = [m() for m in makes]
+    assert len({K.batch_key(*r[:2], s, *r[2:]) for r, s in zip(runs, scenarios)}) == 2
+    together = run_closed_loops(runs, scenarios, reuse=reuse)
+    for make, scenario, got, objs in zip(makes, scenarios, together, runs):
+        assert_same_run(got, objs, *run_alone(make, scenario))
