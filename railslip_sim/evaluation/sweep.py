@@ -484,17 +484,41 @@ def plot(sweep: Sweep, rows: list[dict[str, Any]], folder: Path) -> list[Path]:
 
 
 # -- the whole sweep --------------------------------------------------------------------------------
+def submission_order(cases) -> list[int]:
+    """The cases' indices in the order :func:`run_sweep` submits them: grouped by law, controller file
+    and scenario file, in case order within a group. A sweep file lists its laws interleaved (every grid
+    point and draw once per law); submitted so, a task of 16 cases of two laws ran as two batches of 8,
+    each paying for a whole 16-case block of the compiled batch (and a law with fewer than 4 cases in a
+    task ran one case at a time)."""
+    return sorted(range(len(cases)), key=lambda i: (cases[i].law, cases[i].controller_file, cases[i].scenario_file))
+
+
 def run_sweep(sweep: Sweep, scheduler: str | None = None, workers: int | None = None, progress=None,
               batch_size: int | None = None) -> list:
     """Every case on the Dask engine; outcomes in case order (see engine.run_tasks; ``batch_size``
     cases per task, None: about eight tasks per worker, in multiples of the compiled batch's lanes). The
-    results do not depend on the batching."""
-    from railslip_sim.evaluation.engine import dask_client, run_tasks
+    results do not depend on the batching. The cases are submitted grouped by law, controller and
+    scenario file (in case order within a group), so that a task's cases share one structure and run as
+    one lock-step batch; the outcomes come back in case order."""
+    from railslip_sim.evaluation.engine import TaskOutcome, dask_client, run_tasks
     from railslip_sim.scenarios.kernel import LANES
 
+    cases = sweep.cases
+    order = submission_order(cases)
+
+    def back(outcome: TaskOutcome) -> TaskOutcome:
+        return TaskOutcome(order[outcome.index], outcome.value, outcome.error)
+
+    def shown(done: int, total: int, outcome: TaskOutcome) -> None:
+        progress(done, total, back(outcome))
+
     with dask_client(scheduler, workers) as client:
-        return run_tasks(run_sweep_case, sweep.cases, client, progress, batch_size=batch_size,
-                         batch_fn=run_sweep_cases, granule=LANES)
+        submitted = run_tasks(run_sweep_case, [cases[i] for i in order], client, shown if progress else None,
+                              batch_size=batch_size, batch_fn=run_sweep_cases, granule=LANES)
+    outcomes: list = [None] * len(cases)
+    for outcome in submitted:
+        outcomes[order[outcome.index]] = back(outcome)
+    return outcomes
 
 
 def main(argv: list[str] | None = None) -> int:

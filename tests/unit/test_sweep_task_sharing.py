@@ -311,3 +311,25 @@ def test_the_default_task_sizes_cover_every_item_once_with_a_shorter_tail(n, thr
     assert max(body) - min(body) <= 1 and abs(max(body) - size) <= max(1, size // 2)
     if size >= 32:
         assert tail and max(tail) <= size // 2 + 1
+
+
+def test_the_sweep_submits_each_law_s_cases_together_in_case_order():
+    """sweep.submission_order on the shipped two-law sweep file (laws interleaved, 240 cases): a
+    permutation of the cases, the 120 Theorem 3 cases first and then the 120 Theorem 6 cases, each in case
+    order, so that of the default tasks of 16 (engine.task_sizes(240, 2, LANES)) only the one across the
+    boundary holds two laws (submitted in case order, every task held both)."""
+    from railslip_sim.evaluation import sweep as S
+    from railslip_sim.evaluation.engine import task_sizes
+    from railslip_sim.scenarios.kernel import LANES
+
+    cases = S.load_sweep(CONFIG / "sweeps" / "ep07_gain_and_adhesion.yaml").cases
+    order = S.submission_order(cases)
+    assert sorted(order) == list(range(len(cases))) == list(range(240))
+    laws = [cases[i].law for i in order]
+    assert laws == ["theorem3"] * 120 + ["theorem6"] * 120
+    assert order[:120] == sorted(order[:120]) and order[120:] == sorted(order[120:])
+    start, mixed = 0, 0
+    for size in task_sizes(len(cases), 2, LANES):
+        mixed += len(set(laws[start:start + size])) > 1
+        start += size
+    assert mixed == 1
