@@ -3,7 +3,7 @@
 (``runner.run_closed_loops``: the compiled batch and its packing) and the task's Python around it
 (case setup, metrics and verdict), plus a hash of every result field but ``wall_s``.
 
-    .venv/bin/python tests/bench/bench_sweep_task.py [--cases 62] [--tasks 4] [--profile]
+    .venv/bin/python tests/bench/bench_sweep_task.py [--cases 64] [--tasks 4] [--profile]
 
 The cases are ``bench_sweep.py``'s (Theorem 3, Sec. 3, K on a grid, lag, mass and seed drawn). Run it
 in two trees alternately to compare them (the machine is shared: ratios in the same window, best of
@@ -34,7 +34,7 @@ def main() -> int:
     from railslip_sim.scenarios import runner
 
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--cases", type=int, default=62)
+    parser.add_argument("--cases", type=int, default=64)
     parser.add_argument("--tasks", type=int, default=4, help="tasks timed; the best is printed")
     parser.add_argument("--profile", action="store_true", help="also cProfile three tasks (by own time)")
     args = parser.parse_args()
