@@ -875,7 +875,9 @@ if compiled.AVAILABLE:
     def _untracked(a):
         """``a`` (C-contiguous) as an array without a reference-counted owner, for the batch loop's row and
         column views: a view of a tracked array costs two atomic reference-count operations, and the batch
-        made ~12 a case and period (measured: a third of the loop's time). The caller keeps ``a`` alive."""
+        made ~12 a case and period (measured: a third of the loop's time). The caller keeps ``a`` alive: an
+        argument of the compiled function, not a local array (numba frees a local after its last use, which may be
+        this call, and a later allocation then reuses its memory under the view)."""
         return numba.carray(_data_pointer(a), a.shape)
 else:  # pragma: no cover - without numba nothing here is called
     _njit_vec = _njit_vec_inline = _njit
@@ -1458,7 +1460,7 @@ def _batch_control(k, blocks, W, X, TS, CMD, CURVE, P, idx, t, EP, LP, TRU, es_r
 @_njit
 def closed_loop_batch(n, blocks, X, TS, CMD, CURVE, P, base, friction, resistance, rc_t, rc_mu, rc_smax, rc_kappa,
                       n_sub, h, normals, uniforms, SP, SS, DLT, DLV, est_kind, EP, ES, law_kind, tracking, loop, LP,
-                      LS, uses_accel, sup_state, stop_below, prof_t, prof_s, dt, out_k, out_err, sel):
+                      LS, uses_accel, sup_state, stop_below, prof_t, prof_s, dt, out_k, out_err, sel, work):
     """closed_loop for a batch of EP07 cases in lock step: case c's plant state is column c of X (its time
     TS[c], all equal at the start; command CMD[c], curve index CURVE[c]), its parameters column c of P
     (ep07_pack's order), its rail curves row c of base/rc_*, its sensors, estimator and law the rows c of
@@ -1468,7 +1470,7 @@ def closed_loop_batch(n, blocks, X, TS, CMD, CURVE, P, base, friction, resistanc
     returns. The sensors run case by case in each period (the one-case kernel's functions); the Kalman
     stage and an adaptive law across the cases (_batch_control: _v_est, _v_law, a case off their regular
     path through the one-case functions), otherwise estimation stage, law and trace write case by case
-    (_control); the plant's sub-steps for the batch at once (_b_rk4)."""
+    (_control); the plant's sub-steps for the batch at once (_b_rk4). ``work``: 19 numbers of scratch (float64)."""
     nc = X.shape[1]
     blocks, P, base, rc_mu, rc_smax, rc_kappa = _untracked(blocks), _untracked(P), _untracked(base), \
         _untracked(rc_mu), _untracked(rc_smax), _untracked(rc_kappa)
@@ -1476,8 +1478,10 @@ def closed_loop_batch(n, blocks, X, TS, CMD, CURVE, P, base, friction, resistanc
         _untracked(SS), _untracked(DLT), _untracked(DLV)
     EP, ES, LP, LS = _untracked(EP), _untracked(ES), _untracked(LP), _untracked(LS)
     friction, resistance = _untracked(friction), _untracked(resistance)
-    work = np.empty(19)
-    sample, truth, xc = _untracked(work[:6]), _untracked(work[6:15]), _untracked(work[15:])
+    # the scratch of the scalar law's sample, a case's truth and its plant state: untracked views of ``work``, an
+    # argument, so that it outlives them (a local array here was freed after its last use, the views' creation, and
+    # the next arrays of its size were allocated over it: at 18 and 19 cases N(t) of the cases from the seventh on)
+    sample, truth, xc = _untracked(work[:6]), _untracked(work[6:15]), _untracked(work[15:19])
     NT, NH, NE, ACC = np.empty(nc), np.empty(nc), np.empty(nc), np.empty(nc)
     TC, MISS = np.empty((8, nc)), np.empty(nc, dtype=np.int64)
     decay = np.empty(nc)
@@ -2013,7 +2017,7 @@ def run_kernel_batch(runs, scenario, blocks, columns=None) -> list[tuple[int, st
     command_at = int(np.searchsorted(sel, 5)) if columns is not None else 5
     closed_loop_batch(n, blocks, X, TS, CMD, CURVE, P, base, fv, rv, rc_t, rc_mu, rc_smax, rc_kappa, n_sub, h,
                       NORM, UNIF, SP, SS, DLT, DLV, est_kind, EP, ES, law_kind, tracking, loop, LP, LS, uses_accel,
-                      sup_state, stop, prof_t, prof_s, dt, out_k, out_err, sel)
+                      sup_state, stop, prof_t, prof_s, dt, out_k, out_err, sel, np.empty(19))
     out = []
     for c, (plant, law, est, _sup) in enumerate(runs):
         p = plant.params

@@ -268,3 +268,28 @@ def test_batches_of_different_scenarios_in_one_call_each_run_their_own_scenario(
     together = run_closed_loops(runs, scenarios, reuse=reuse)
     for make, scenario, got, objs in zip(makes, scenarios, together, runs):
         assert_same_run(got, objs, *run_alone(make, scenario))
+
+
+def test_every_case_of_a_batch_of_any_size_gives_what_it_gives_alone():
+    """Batches of every size from BATCH_MIN to past two blocks of lanes (a sweep task's batch has whatever size
+    its valid cases of one family give), for the vectorised path (Theorem 3, Kalman stage) and the case-by-case
+    one (PI): every case equals its run alone. The batch's scratch for a case's truth and plant state once
+    lived in a local array that numba freed after taking untracked views of it, and the next arrays of the same
+    size (N(t) of the cases, at 18 and 19 cases) were allocated over it: every case from the seventh on ran
+    with the time as its normal force."""
+    scenario = Scenario(duration_s=0.02)
+
+    def build(i, values):
+        def make():
+            plant = EP07Bogie(EP07BogieParams(mass_kg=18000.0 + 100.0 * i), SensorModel(velocity_noise_m_s=0.01),
+                              seed=i)
+            plant.reset(v0_m_s=10.0, s0=0.05)
+            return plant, make_law(values), make_estimator(values), make_supervisor(values)
+        return make
+    for name in ("theorem3", "pi_slip"):
+        values = load_params_file(CONFIG / f"ep07_{name}.yaml")
+        makes = [build(i, values) for i in range(2 * K.LANES + 4)]
+        for n in range(K.BATCH_MIN, len(makes) + 1):
+            runs = [m() for m in makes[:n]]
+            for make, got, objs in zip(makes, run_closed_loops(runs, [scenario] * n), runs):
+                assert_same_run(got, objs, *run_alone(make, scenario))  # alone again: the comparison draws
