@@ -69,10 +69,8 @@ def _table(values, dx, x):
     """OddLookupTable.__call__."""
     a = abs(x)
     pos = a / dx
-    i = int(pos)
     last = values.shape[0] - 2
-    if i > last:
-        i = last
+    i = int(pos) if pos < last else last  # min(int(pos), last), and last for an infinite or NaN x (int() of it: UB)
     y0 = values[i]
     y = y0 + (values[i + 1] - y0) * (pos - i)
     return y if x >= 0.0 else -y

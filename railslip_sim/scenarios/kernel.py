@@ -891,9 +891,7 @@ def _b_table(values, dx, x, last):
     """_table (OddLookupTable.__call__) with the last index given."""
     a = abs(x)
     pos = a / dx
-    i = int(pos)
-    if i > last:
-        i = last
+    i = int(pos) if pos < last else last  # min(int(pos), last), and last for an infinite or NaN x (int() of it: UB)
     y0 = values[i]
     y = y0 + (values[i + 1] - y0) * (pos - i)
     return y if x >= 0.0 else -y

@@ -293,3 +293,27 @@ def test_every_case_of_a_batch_of_any_size_gives_what_it_gives_alone():
             runs = [m() for m in makes[:n]]
             for make, got, objs in zip(makes, run_closed_loops(runs, [scenario] * n), runs):
                 assert_same_run(got, objs, *run_alone(make, scenario))  # alone again: the comparison draws
+
+
+def test_a_case_whose_plant_state_overflows_gives_the_same_traces_in_a_batch_as_alone():
+    """A plant the RK4 cannot hold (a wheel inertia of 1e-300 kg m^2: omega overflows in the first period) among
+    ordinary cases: its traces in a batch equal those of the one-case kernel, and the other cases are untouched.
+    The compiled table look-up once took int() of an infinite or NaN |x|/dx, undefined in LLVM (on x86 the most
+    negative integer, an index far outside the table): the look-up read whatever lay there, and the batch and
+    the one-case kernel gave that case different traces."""
+    values = load_params_file(CONFIG / "ep07_theorem3.yaml")
+    scenario = Scenario(duration_s=0.03)
+
+    def build(i):
+        def make():
+            p = EP07BogieParams(mass_kg=18000.0 + 100.0 * i, wheel_inertia_kg_m2=1e-300 if i % 5 == 1 else 60.0)
+            plant = EP07Bogie(p, SensorModel(velocity_noise_m_s=0.01), seed=i)
+            plant.reset(v0_m_s=10.0, s0=0.05)
+            return plant, make_law(values), make_estimator(values), make_supervisor(values)
+        return make
+    for n in (5, 8, 16):
+        makes = [build(i) for i in range(n)]
+        runs = [m() for m in makes]
+        for make, got, objs in zip(makes, run_closed_loops(runs, [scenario] * n), runs):
+            assert_same_run(got, objs, *run_alone(make, scenario))
+        assert not np.isfinite(run_alone(makes[1], scenario)[0]["wheel_speed_rad_s"][-1])
