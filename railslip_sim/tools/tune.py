@@ -70,7 +70,7 @@ def evaluate(law: str, overrides: dict[str, Any], scenario: str, base_file: str 
              scenario_overrides: dict[str, Any] | None = None) -> dict[str, float]:
     """Run one candidate on one scenario; the metrics the cost needs. ``scenario_overrides`` lays
     scenario parameters (e.g. ``{"seed": 1}``) over the scenario's file."""
-    from railslip_control.runtime.parameters import load_params_file, make_estimator, make_law, validate
+    from railslip_control.runtime.parameters import load_params_file, make_estimator, make_law, make_supervisor, validate
     from railslip_sim.evaluation.metrics import run_metrics
     from railslip_sim.evaluation.suite import LOST_SLIP
     from railslip_sim.scenarios.loader import build_scenario, load_scenario
@@ -84,7 +84,8 @@ def evaluate(law: str, overrides: dict[str, Any], scenario: str, base_file: str 
     cfg = load_scenario(config_dir() / scenario)
     if scenario_overrides:
         cfg = build_scenario({**cfg.values, **scenario_overrides})
-    traces = run_closed_loop(cfg.make_plant(), make_law(values), cfg.scenario, estimator=make_estimator(values))
+    traces = run_closed_loop(cfg.make_plant(), make_law(values), cfg.scenario, estimator=make_estimator(values),
+                             supervisor=make_supervisor(values))  # the whole pipeline, as the suite and the node run it
     m = run_metrics(traces)
     after = traces["t_s"] >= 0.5
     limit = float(values["limits.torque_max_nm"])

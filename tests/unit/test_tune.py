@@ -54,3 +54,21 @@ def test_a_hard_bound_costs_a_hundred_times_a_soft_one():
     hard = (Target("clean", rms=0.001, hard=True),)
     res = {"clean": result(0.002)}
     assert cost(res, soft) == pytest.approx(10.0 + 0.2) and cost(res, hard) == pytest.approx(1000.0 + 0.2)
+
+
+@pytest.mark.parametrize("law", ["theorem3_cfb", "theorem3"])
+def test_a_candidate_is_scored_on_the_closed_loop_the_suite_runs(law):
+    """evaluate() runs the candidate's whole pipeline as the suite and the sweep do (run_configured): the same
+    RMS, max, utilisation and torque variation. theorem3_cfb's file enables the re-adhesion supervisor with its
+    peak-seeking hand-back; tune once ran without it (its utilisation on this drop 0.92 instead of 0.94)."""
+    from railslip_sim.evaluation.suite import run_configured
+    from railslip_sim.scenarios.loader import build_scenario, load_scenario
+    from railslip_sim.tools.tune import evaluate
+
+    overrides = {"duration_s": 1.5, "plant.rail_change_t_s": (0.7,)}
+    got = evaluate(law, {}, "ep07_dry_to_wet.yaml", scenario_overrides=overrides)
+    cfg = load_scenario(config_dir() / "ep07_dry_to_wet.yaml")
+    want = run_configured(law, load_params_file(config_dir() / f"ep07_{law}.yaml"),
+                          build_scenario({**cfg.values, **overrides}), "ep07_dry_to_wet")
+    assert (got["rms"], got["max"], got["util"], got["tv"]) == (
+        want.rms_slip_error, want.max_slip_error, want.adhesion_utilisation, want.torque_total_variation_nm)
