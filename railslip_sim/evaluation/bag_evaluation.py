@@ -6,7 +6,7 @@
     ros2 run railslip rerun BAG --controller config/ep07_theorem3.yaml [--set gains.k=300] --out NEWBAG
 
 Topics are matched by their last name segment (``/bogie1/wheel_speed`` is ``wheel_speed``), so
-bags recorded in a namespace work. Messages are decoded in bulk
+bags recorded in a namespace work; a bag with a topic it reads in two namespaces is a BagError naming both. Messages are decoded in bulk
 (:mod:`railslip_sim.evaluation.bulk_decode`) where each topic has one layout, else one by one with
 ``mcap_ros2`` (no DDS involved). Several bags, or a folder of bags: one table, one Dask task per
 bag (:mod:`railslip_sim.evaluation.fleet`).
@@ -69,8 +69,27 @@ def read_bag(path: str | Path, wanted: tuple[str, ...] | None = None) -> BagCont
         short = _short(msg.topic)
         if wanted is None or short in wanted:
             messages.append((short, msg.log_time_ns, decode(msg)))
-    topics = {_short(t): ty for t, ty in reader.topics().items()}
+    full = reader.topics()
+    if wanted is not None:
+        one_topic_each(path, full, wanted)
+    topics = {_short(t): ty for t, ty in full.items()}
     return BagContents(messages, topics, reader.truncated, reader.problem)
+
+
+def one_topic_each(path, topics, used) -> None:
+    """A BagError when two of the bag's ``topics`` (full names) that end in the same name of ``used``
+    (``/bogie1/wheel_speed`` and ``/bogie2/wheel_speed``): topics are matched by their last name segment,
+    and one evaluation or re-run is one controller's run; before, such a bag mixed the runs (message by
+    message the last wheel speed and the first command of a stamp, in bulk one channel of each)."""
+    seen: dict[str, list[str]] = {}
+    for topic in dict.fromkeys(topics):
+        if _short(topic) in used:
+            seen.setdefault(_short(topic), []).append(topic)
+    twice = {short: names for short, names in seen.items() if len(names) > 1}
+    if twice:
+        short, names = next(iter(twice.items()))
+        raise BagError(f"{path}: {' and '.join(names)} are both {short} (topics are matched by their last name "
+                       f"segment: a bag of one controller's run, one namespace)")
 
 
 def _require(contents: BagContents, topics: tuple[str, ...], why: str) -> None:
@@ -138,6 +157,7 @@ def traces_in_bulk(path: str | Path, wheel_radius_m: float = 0.625,
     from railslip_sim.evaluation.trace_assembly import Stream, assemble
 
     bag = BulkBag(path)
+    one_topic_each(path, (c.topic for c in bag.summary.channels.values()), EVALUATED_TOPICS + (N.DRIVE_STATE,))
     types = bag.types
     needed = [N.CONTROLLER_STATE, N.TORQUE_COMMAND, N.DESIRED_SLIP]  # and only what the slip needs:
     from_drive = N.GROUND_TRUTH not in types and N.WHEEL_SPEED not in types and N.DRIVE_STATE in types

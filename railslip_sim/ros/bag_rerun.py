@@ -16,7 +16,7 @@ from rclpy.serialization import serialize_message
 from railslip_msgs_py.bag.mcap_bag import BagError, BagReader, BagWriter, decoder
 from railslip_msgs_py.contract import messages as C
 from railslip_msgs_py.contract import names as N
-from railslip_sim.evaluation.bag_evaluation import SENSOR_TOPICS
+from railslip_sim.evaluation.bag_evaluation import SENSOR_TOPICS, one_topic_each
 
 
 def rerun(path: str | Path, values: dict, out: str | Path | None = None) -> dict:
@@ -55,6 +55,7 @@ def rerun(path: str | Path, values: dict, out: str | Path | None = None) -> dict
             # a drive_state carries the trigger (wheel speed): last within its stamp, as wheel_speed
             samples.append((C.stamp_ns(decoded), short in (N.WHEEL_SPEED, N.DRIVE_STATE), short, decoded, msg))
             sensor_types[short], sensor_names[short] = msg.type, msg.topic
+    one_topic_each(path, (c.topic for c in reader.channels.values()), (N.TORQUE_COMMAND, *inputs))
     separate = (N.WHEEL_SPEED, N.VEHICLE_VELOCITY, N.MOTOR_CURRENT)
     missing = [] if N.DRIVE_STATE in sensor_types else [t for t in separate if t not in sensor_types]
     if demand_topic and N.TRACTION_DEMAND not in sensor_types:

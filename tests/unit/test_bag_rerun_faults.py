@@ -153,3 +153,31 @@ def test_evaluate_leaves_out_wheel_speeds_that_break_the_contract_with_a_warning
     assert traces["t_s"].size == good["t_s"].size - len(BAD)
     E.evaluate_main([str(tmp_path / "faulty")])  # 0.4 s: too short for the metrics' 0.5 s transient (exit 2)
     assert f"{len(BAD)} wheel_speed messages break the contract" in capsys.readouterr().err
+
+
+def test_a_bag_of_two_namespaces_is_a_clear_error_for_evaluation_and_re_run(recorded, tmp_path):
+    """A bag with the same run under /b1 and /b2 (two controllers recorded together): topics are matched by
+    their last name segment, so evaluate (in bulk and message by message, and as a fleet row) and rerun refuse
+    it naming both topics. Before, evaluation mixed the two: message by message the last wheel speed and the
+    first command of each stamp, in bulk one channel of each topic, and the two decoders disagreed."""
+    from railslip_sim.evaluation import bag_evaluation as E
+    from railslip_sim.evaluation.fleet import evaluate_one
+
+    bag, values = recorded
+    writer, seen = BagWriter(tmp_path / "two"), set()
+    for msg in BagReader(bag):
+        for ns in ("/b1", "/b2"):
+            if (ns, msg.topic) not in seen:
+                writer.add_topic(ns + msg.topic, msg.type, [])
+                seen.add((ns, msg.topic))
+            writer.write(ns + msg.topic, msg.log_time_ns, msg.data, msg.log_time_ns)
+    writer.close()
+    two = tmp_path / "two"
+    for traces in (E.traces_in_bulk, E.traces_per_message, E.traces_from_bag):
+        with pytest.raises(BagError, match=r"/b1/\w+ and /b2/\w+ are both"):
+            traces(two)
+    row = evaluate_one(str(two))
+    assert row["status"] == "failed" and "/b1/" in row["reason"] and "/b2/" in row["reason"]
+    with pytest.raises(BagError, match=r"/b1/\w+ and /b2/\w+ are both"):
+        bag_rerun.rerun(two, values)
+    assert E.traces_from_bag(bag)[0]["t_s"].size == 400  # one namespace: evaluated as before
