@@ -15,8 +15,9 @@ import numpy as np
 class OddLookupTable:
     """y(x) by linear interpolation of samples at x = 0, dx, 2 dx, ...; y(-x) = -y(x).
 
-    Beyond the last sample the last segment is extrapolated linearly. Evaluation is O(1) and
-    uses plain floats (it sits in the plant's RK4 loop).
+    Beyond the last sample the last segment is extrapolated linearly (a NaN or infinite x gives a NaN or
+    infinite y, as the compiled plant's look-up does). Evaluation is O(1) and uses plain floats (it sits in
+    the plant's RK4 loop).
 
     Attributes
     ----------
@@ -49,10 +50,8 @@ class OddLookupTable:
     def __call__(self, x: float) -> float:
         a = abs(x)
         pos = a / self.dx
-        i = int(pos)
         last = len(self.values) - 2
-        if i > last:
-            i = last
+        i = int(pos) if pos < last else last  # a NaN or infinite x: the last segment (NaN or inf), as compiled._table
         y0 = self.values[i]
         y = y0 + (self.values[i + 1] - y0) * (pos - i)
         return y if x >= 0.0 else -y

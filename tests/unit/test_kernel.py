@@ -238,3 +238,23 @@ def test_kernel_equals_the_readable_loop_where_the_braking_envelope_acts(law_fil
     assert_same(fast, slow)
     assert_same_state(ok, orr)
     assert not np.array_equal(slow["torque_command_nm"], runs[False][1]["torque_command_nm"])  # it acted
+
+
+@pytest.mark.parametrize("law_file", ["ep07_theorem3.yaml", "ep07_pi_slip.yaml"])
+def test_a_plant_state_the_rk4_cannot_hold_gives_the_same_traces_both_ways(law_file):
+    """A wheel inertia of 1e-9 kg m^2 (a valid plant.wheel_inertia_kg_m2): omega overflows within two periods.
+    The readable loop gives the kernel's traces bit for bit, non-finite from there on (a "lost" run), and the
+    same final state. Its look-up table once raised on the non-finite omega (int(nan): "cannot convert float NaN
+    to integer"), so such a case failed with that error on the readable loop and was lost on the kernel."""
+    values = load_params_file(CONFIG / law_file)
+
+    def make():
+        plant = EP07Bogie(EP07BogieParams(wheel_inertia_kg_m2=1e-9), SensorModel(velocity_noise_m_s=0.01), seed=3)
+        plant.reset(v0_m_s=10.0, s0=0.05)
+        return plant, make_law(values), make_estimator(values), make_supervisor(values)
+    fast, slow, objs_k, objs_r = both(make, Scenario(duration_s=0.03))
+    assert fast.keys() == slow.keys()
+    for name in fast:
+        assert np.array_equal(fast[name], slow[name], equal_nan=True), name
+    assert_same_state(objs_k, objs_r)
+    assert fast["t_s"].size == 30 and not np.isfinite(fast["wheel_speed_rad_s"][-1])
