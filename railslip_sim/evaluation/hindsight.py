@@ -50,11 +50,9 @@ def _njit(func):
 @_njit
 def _table_slope(values, dx, x):
     """d/dx of compiled._table (the odd lookup table): the slope of the segment x lies on."""
-    a = abs(x)
-    i = int(a / dx)
+    pos = abs(x) / dx
     last = values.shape[0] - 2
-    if i > last:
-        i = last
+    i = int(pos) if pos < last else last  # min(int(pos), last), and last for a NaN or infinite x (int(): UB)
     return (values[i + 1] - values[i]) / dx
 
 
