@@ -308,9 +308,10 @@ def decoder():
     cache: dict[str, object] = {}
 
     def decode(msg: BagMessage):
-        fn = cache.get(msg.schema.name)
+        key = (msg.schema.name, msg.schema.encoding, msg.schema.data)  # a name alone: one version's decoder for all
+        fn = cache.get(key)
         if fn is None:
-            fn = cache[msg.schema.name] = factory.decoder_for("cdr", msg.schema)
+            fn = cache[key] = factory.decoder_for("cdr", msg.schema)
         return fn(msg.data)
 
     return decode

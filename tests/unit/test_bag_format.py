@@ -101,3 +101,28 @@ def test_qos_request_matches_every_offer(offers):
     assert request.reliability == ("reliable" if all(r == "reliable" for r, _ in offers) else "best_effort")
     assert request.durability == ("transient_local" if all(d == "transient_local" for _, d in offers)
                                   else "volatile")
+
+
+def test_the_decoder_decodes_each_message_with_its_own_schema(tmp_path):
+    """Two channels whose schemas share a name but not a definition (a bag merged from two versions of a
+    message): decoder() gives each message its own schema's fields. It once kept one decoder per schema name,
+    so the second channel's messages were read with the first one's definition."""
+    from mcap.writer import Writer
+    from mcap_ros2._dynamic import serialize_dynamic
+
+    from railslip_msgs_py.bag.mcap_bag import BagReader, decoder
+
+    old, new = "float64 x\n", "int32 flag\nfloat64 x\n"
+    path = tmp_path / "two_versions.mcap"
+    with open(path, "wb") as f:
+        writer = Writer(f)
+        writer.start(profile="ros2", library="test")
+        for i, (topic, text, msg) in enumerate((("/a", old, {"x": 1.5}), ("/b", new, {"flag": 7, "x": 2.5}))):
+            schema = writer.register_schema("test_msgs/msg/Reading", "ros2msg", text.encode())
+            channel = writer.register_channel(topic, "cdr", schema)
+            writer.add_message(channel, i, serialize_dynamic("test_msgs/msg/Reading", text)["test_msgs/msg/Reading"](msg), i)
+        writer.finish()
+    decode = decoder()
+    got = {m.topic: decode(m) for m in BagReader(path)}
+    assert got["/a"].x == 1.5
+    assert (got["/b"].flag, got["/b"].x) == (7, 2.5)
