@@ -97,6 +97,21 @@ class _Coloured:
         return self.n
 
 
+_INTEGRAL = 2.0**52  # every float of at least this magnitude is an integer
+
+
+def _floor(x: float):
+    """math.floor; x itself from 2**52 on, where it is an integer already, and when it is NaN or infinite (a
+    diverged plant's angle or speed: the reading is then what the compiled sensors give, in float
+    arithmetic, not a ValueError from int() nor an integer beyond the floats)."""
+    return math.floor(x) if abs(x) < _INTEGRAL else x
+
+
+def _round(x: float):
+    """round() to an integer, as _floor beyond 2**52 and for NaN or infinite x."""
+    return round(x) if abs(x) < _INTEGRAL else x
+
+
 class SensorChain:
     """The stateful part of a :class:`SensorModel`: coloured-noise states, the encoder's count,
     the delay line. One per plant; :meth:`reset` with the plant."""
@@ -127,7 +142,7 @@ class SensorChain:
         if w_std > 0.0:
             omega_m += w_std * self.omega_noise.draw(rng, dt)
         if m.wheel_speed_quantum_rad_s > 0.0:
-            omega_m = m.wheel_speed_quantum_rad_s * round(omega_m / m.wheel_speed_quantum_rad_s)
+            omega_m = m.wheel_speed_quantum_rad_s * _round(omega_m / m.wheel_speed_quantum_rad_s)
         v_read = self._delayed(t_s, v_m_s) if m.velocity_delay_s > 0.0 else v_m_s
         v_std = m.velocity_noise_m_s + m.velocity_noise_relative * abs(v_read)
         v_out = v_read + v_std * self.v_noise.draw(rng, dt) if v_std > 0.0 else v_read
@@ -144,12 +159,12 @@ class SensorChain:
         ppr = self.model.encoder_pulses_per_rev
         if dt_s <= 0.0 or not math.isfinite(self.last_omega):
             self.last_omega = omega_rad_s
-            self.last_count = math.floor(self.angle_rad * ppr / (2.0 * math.pi))
+            self.last_count = _floor(self.angle_rad * ppr / (2.0 * math.pi))
             quantum = 2.0 * math.pi / ppr / 1e-3  # no interval yet: round at a nominal 1 ms
-            return quantum * round(omega_rad_s / quantum)
+            return quantum * _round(omega_rad_s / quantum)
         self.angle_rad += 0.5 * (self.last_omega + omega_rad_s) * dt_s
         self.last_omega = omega_rad_s
-        count = math.floor(self.angle_rad * ppr / (2.0 * math.pi))
+        count = _floor(self.angle_rad * ppr / (2.0 * math.pi))
         pulses, self.last_count = count - self.last_count, count
         return pulses * 2.0 * math.pi / ppr / dt_s
 

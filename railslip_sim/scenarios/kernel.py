@@ -179,6 +179,19 @@ def _outlier(rng2, ss, p, rel, x):
     return x
 
 
+@_njit_inline
+def _floor(x):
+    """sensors._floor as a float: math.floor below 2**52, x itself beyond and when NaN or infinite (int() of
+    those, or beyond int64, is undefined in compiled code)."""
+    return float(math.floor(x)) if abs(x) < 4503599627370496.0 else x
+
+
+@_njit_inline
+def _round(x):
+    """sensors._round as a float (as _floor)."""
+    return float(round(x)) if abs(x) < 4503599627370496.0 else x
+
+
 @_njit
 def _measure(rng, rng2, sp, ss, dl_t, dl_v, t_s, omega, v, accel):
     """SensorChain.measure: (omega, v, dv/dt) read at t_s."""
@@ -188,13 +201,13 @@ def _measure(rng, rng2, sp, ss, dl_t, dl_v, t_s, omega, v, accel):
         ppr = sp[N_PPR]
         if dt <= 0.0 or not math.isfinite(ss[C_LAST_W]):
             ss[C_LAST_W] = omega
-            ss[C_LAST_COUNT] = math.floor(ss[C_ANGLE] * ppr / (2.0 * math.pi))
+            ss[C_LAST_COUNT] = _floor(ss[C_ANGLE] * ppr / (2.0 * math.pi))
             quantum = 2.0 * math.pi / ppr / 1e-3
-            omega_m = quantum * round(omega / quantum)
+            omega_m = quantum * _round(omega / quantum)
         else:
             ss[C_ANGLE] += 0.5 * (ss[C_LAST_W] + omega) * dt
             ss[C_LAST_W] = omega
-            count = math.floor(ss[C_ANGLE] * ppr / (2.0 * math.pi))
+            count = _floor(ss[C_ANGLE] * ppr / (2.0 * math.pi))
             pulses = count - ss[C_LAST_COUNT]
             ss[C_LAST_COUNT] = count
             omega_m = pulses * 2.0 * math.pi / ppr / dt
@@ -205,7 +218,7 @@ def _measure(rng, rng2, sp, ss, dl_t, dl_v, t_s, omega, v, accel):
         d, ss[C_WN] = _coloured(rng, ss, sp[N_WBAND], ss[C_WN], dt)
         omega_m += w_std * d
     if sp[N_QUANT] > 0.0:
-        omega_m = sp[N_QUANT] * round(omega_m / sp[N_QUANT])
+        omega_m = sp[N_QUANT] * _round(omega_m / sp[N_QUANT])
     if sp[N_DELAY] > 0.0:
         tail = int(ss[C_TAIL])
         dl_t[tail] = t_s
@@ -1853,7 +1866,9 @@ def _sensor_arrays(chain, n: int):
 
 def _sensor_back(chain, ss, dl_t, dl_v) -> None:
     chain.last_t_s, chain.omega_noise.n, chain.v_noise.n = float(ss[C_LAST_T]), float(ss[C_WN]), float(ss[C_VN])
-    chain.angle_rad, chain.last_omega, chain.last_count = float(ss[C_ANGLE]), float(ss[C_LAST_W]), int(ss[C_LAST_COUNT])
+    count = float(ss[C_LAST_COUNT])
+    chain.angle_rad, chain.last_omega = float(ss[C_ANGLE]), float(ss[C_LAST_W])
+    chain.last_count = int(count) if abs(count) < 4503599627370496.0 else count  # sensors._floor's
     head, tail = int(ss[C_HEAD]), int(ss[C_TAIL])
     chain.delay_line = [(float(dl_t[i]), float(dl_v[i])) for i in range(head, tail)]
 

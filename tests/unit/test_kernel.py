@@ -240,16 +240,22 @@ def test_kernel_equals_the_readable_loop_where_the_braking_envelope_acts(law_fil
     assert not np.array_equal(slow["torque_command_nm"], runs[False][1]["torque_command_nm"])  # it acted
 
 
-@pytest.mark.parametrize("law_file", ["ep07_theorem3.yaml", "ep07_pi_slip.yaml"])
-def test_a_plant_state_the_rk4_cannot_hold_gives_the_same_traces_both_ways(law_file):
+@pytest.mark.parametrize(("law_file", "sensors"), [
+    ("ep07_theorem3.yaml", SensorModel(velocity_noise_m_s=0.01)),
+    ("ep07_pi_slip.yaml", SensorModel(velocity_noise_m_s=0.01)),
+    ("ep07_theorem3.yaml", SensorModel(encoder_pulses_per_rev=4096.0)),  # floor() of the angle
+    ("ep07_pi_slip.yaml", SensorModel(wheel_speed_quantum_rad_s=0.01)),  # round() of the reading
+])
+def test_a_plant_state_the_rk4_cannot_hold_gives_the_same_traces_both_ways(law_file, sensors):
     """A wheel inertia of 1e-9 kg m^2 (a valid plant.wheel_inertia_kg_m2): omega overflows within two periods.
     The readable loop gives the kernel's traces bit for bit, non-finite from there on (a "lost" run), and the
-    same final state. Its look-up table once raised on the non-finite omega (int(nan): "cannot convert float NaN
-    to integer"), so such a case failed with that error on the readable loop and was lost on the kernel."""
+    same final state. Its look-up table, encoder and quantiser once raised on the non-finite omega (int(nan):
+    "cannot convert float NaN to integer"), so such a case failed with that error on the readable loop, and
+    the kernel took int() of it, which is undefined in compiled code."""
     values = load_params_file(CONFIG / law_file)
 
     def make():
-        plant = EP07Bogie(EP07BogieParams(wheel_inertia_kg_m2=1e-9), SensorModel(velocity_noise_m_s=0.01), seed=3)
+        plant = EP07Bogie(EP07BogieParams(wheel_inertia_kg_m2=1e-9), sensors, seed=3)
         plant.reset(v0_m_s=10.0, s0=0.05)
         return plant, make_law(values), make_estimator(values), make_supervisor(values)
     fast, slow, objs_k, objs_r = both(make, Scenario(duration_s=0.03))
