@@ -18,7 +18,7 @@ import yaml
 from cases import CONFIG, REPO
 
 from railslip_sim.evaluation.bag_evaluation import traces_from_bag, traces_in_bulk, traces_per_message
-from railslip_sim.evaluation.fleet import find_bags
+from railslip_sim.evaluation.fleet import METRICS, find_bags
 from railslip_sim.evaluation.metrics import run_metrics
 
 
@@ -79,8 +79,8 @@ def test_every_bag_is_one_row_and_a_bad_bag_one_failed_row_with_the_reason(fleet
         alone = run_metrics(traces_from_bag(fleet / bag)[0])
         row = rows[bag]
         assert row["status"] == "ok" and row["decoded"] == "bulk" and row["source"] == "ground_truth"
-        assert float(row["rms_slip_error"]) == alone.rms_slip_error
-        assert float(row["adhesion_utilisation"]) == alone.adhesion_utilisation
+        for metric in METRICS:  # every metric, exactly (the table holds repr's round trip)
+            assert float(row[metric]) == getattr(alone, metric), metric
         assert int(row["steps"]) == 800
     assert rows["loco3/cut"]["status"] == "failed" and rows["loco3/cut"]["reason"].startswith("truncated")
     assert rows["loco4/junk"]["status"] == "failed" and "not an MCAP file" in rows["loco4/junk"]["reason"]
