@@ -67,6 +67,7 @@ from railslip_control.models.adhesion import AdhesionCurve59
 from railslip_msgs_py.contract.parameters import param
 from railslip_sim.plants import compiled
 from railslip_sim.plants.protocol import IntegratedPlant, Measurement, PlantEntry, Truth
+from railslip_sim.plants.sensors import _round
 
 
 @dataclass(frozen=True)
@@ -228,7 +229,7 @@ class PMSMRig(IntegratedPlant):
 
     def _quantise(self, omega: float) -> float:
         q = self.params.speed_quantum_rad_s
-        return q * round(omega / q) if q > 0.0 else omega
+        return q * _round(omega / q) if q > 0.0 else omega  # a diverged omega: itself, not int()'s ValueError
 
     def measure(self) -> Measurement:
         p = self.params

@@ -825,8 +825,8 @@ def rig_closed_loop(k0, k1, block, ps, pv, quantum, current_noise, n_sub, h, rng
     for k in range(k0, k1):
         t = ps[t_i]
         # PMSMRig.measure()
-        omega_1 = quantum * round(x[0] / quantum) if quantum > 0.0 else x[0]
-        omega_2 = quantum * round(x[1] / quantum) if quantum > 0.0 else x[1]
+        omega_1 = quantum * _round(x[0] / quantum) if quantum > 0.0 else x[0]
+        omega_2 = quantum * _round(x[1] / quantum) if quantum > 0.0 else x[1]
         _rig_rhs(t, x, ps[c_i], pv, rhs_out)
         accel_m = rhs_out[1] * r2
         i_d, i_q = x[2], x[3]

@@ -22,7 +22,7 @@ from railslip_sim.plants.ep07_bogie import EP07Bogie, EP07BogieParams, RailChang
 from railslip_sim.plants.sensors import SensorModel
 from railslip_control.models.adhesion import AdhesionCurve59
 from railslip_sim.scenarios import kernel as K
-from railslip_sim.scenarios.loader import load_scenario
+from railslip_sim.scenarios.loader import build_scenario, load_scenario
 from railslip_sim.scenarios.runner import Scenario, SlipProfile, loop_path, run_closed_loop
 
 REPO = Path(__file__).resolve().parents[2]
@@ -264,3 +264,18 @@ def test_a_plant_state_the_rk4_cannot_hold_gives_the_same_traces_both_ways(law_f
         assert np.array_equal(fast[name], slow[name], equal_nan=True), name
     assert_same_state(objs_k, objs_r)
     assert fast["t_s"].size == 30 and not np.isfinite(fast["wheel_speed_rad_s"][-1])
+
+
+def test_a_diverging_pmsm_rig_gives_the_same_traces_both_ways():
+    """The PMSM rig with a driving inertia of 1e-12 kg m^2: its speed goes non-finite at once, and its speed
+    quantiser (on by default) then read -9.2e16 rad/s in the kernel (int() of NaN, undefined) while the readable
+    loop raised "cannot convert float NaN to integer". Now both give the same traces bit for bit."""
+    cfg = load_scenario(CONFIG / "rig_lab_stand.yaml")
+    cfg = build_scenario({**cfg.values, "rig.driving_inertia_kg_m2": 1e-12, "duration_s": 0.002})
+    values = load_params_file(CONFIG / "rig_theorem3.yaml")
+    fast, slow, objs_k, objs_r = both(lambda: (cfg.make_plant(), make_law(values), make_estimator(values),
+                                               make_supervisor(values)), cfg.scenario)
+    assert cfg.plant.speed_quantum_rad_s > 0.0 and fast["t_s"].size == 40
+    for name in fast:
+        assert np.array_equal(fast[name], slow[name], equal_nan=True), name
+    assert np.isnan(fast["wheel_speed_measured_rad_s"][-1])
