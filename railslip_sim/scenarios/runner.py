@@ -218,8 +218,9 @@ def run_closed_loops(runs, scenarios, wall_s: list | None = None, reuse: bool = 
         return len(members), int(round(scenario.duration_s / scenario.control_period_s)), len(names)
 
     if reuse:  # one held block for the whole call, each batch its own part of it: every batch's traces stay
-        # valid until the next call (a batch reusing another's part overwrote the traces of the first: a task of
-        # two laws judged both with the second's, in every sweep of more than one law before 2026-12-15)
+        # valid until the next call (before 92a0773 each batch started at the block's start, so a later batch of k
+        # cases overwrote the first k cases' traces of an earlier one: any task of two or more batches, i.e. of
+        # cases that differ in law or in anything batch_key holds, judged those cases on another batch's traces)
         need = sum(math.prod(shape_of(m)) for key, m in groups.items() if batched(key, m))
         held = getattr(_REUSED, "block", None)
         if need and (held is None or held.size < need):

@@ -2,7 +2,7 @@
 """Sweep throughput: simulated seconds per wall second, aggregate, on the local Dask cluster, against
 the same cases run one after another in this process (the baseline, measured in the same run).
 
-    .venv/bin/python tests/bench/bench_sweep.py [--cases 1000] [--serial 10] [--workers N] [--batch N] [--rounds N] [--unbatched]
+    .venv/bin/python tests/bench/bench_sweep.py [--cases 1000] [--serial 10] [--workers N] [--batch N] [--rounds N] [--unbatched] [--inside]
 
 Cases: the Sec. 3 run (5 s, Theorem 3) with K on a grid and the torque lag, mass and noise seed
 drawn (Monte-Carlo), as ``config/sweeps/ep07_gain_and_adhesion.yaml`` does, with the shipped
@@ -11,7 +11,9 @@ target is >= 5 000 x real time aggregate for 1 000 such cases on this 2-core mac
 is shared: absolute figures are noisy; the ratio to the serial baseline is the engine's own figure,
 and the serial CPU figure what one core does. ``--batch``: cases per Dask task (default: the sweep's
 default, about eight tasks per worker); ``--unbatched`` also runs the same cases one per task on the
-same cluster, for the ratio.
+same cluster, for the ratio. ``--inside``: the lock-step runs also time each task inside its worker
+(``time.thread_time``), so the workers' CPU splits into the tasks and Dask around them, and print
+the CPU of this process, which holds the local scheduler.
 """
 
 from __future__ import annotations
@@ -42,6 +44,26 @@ def sweep_file(cases: int, folder: Path) -> Path:
     return path
 
 
+def _timed_tasks(items):
+    """On a worker: sweep.run_sweep_cases, its thread's CPU added up on the worker (--inside)."""
+    from distributed import get_worker
+
+    from railslip_sim.evaluation import sweep as S
+
+    worker, t = get_worker(), time.thread_time()
+    try:
+        return S.run_sweep_cases(items)
+    finally:
+        worker.bench_task_s = getattr(worker, "bench_task_s", 0.0) + time.thread_time() - t
+
+
+def _task_s(dask_worker, reset=False):
+    spent = getattr(dask_worker, "bench_task_s", 0.0)
+    if reset:
+        dask_worker.bench_task_s = 0.0
+    return spent
+
+
 def main() -> int:
     from railslip_sim.evaluation import sweep as S
     from railslip_sim.evaluation.engine import dask_client, run_tasks
@@ -66,6 +88,7 @@ def main() -> int:
     parser.add_argument("--batch", type=int, default=None, help="cases per task (default: about 8 tasks per worker)")
     parser.add_argument("--rounds", type=int, default=1, help="cluster runs of each path, alternating")
     parser.add_argument("--unbatched", action="store_true", help="also one case per task, on the same cluster")
+    parser.add_argument("--inside", action="store_true", help="time the lock-step tasks inside the workers too")
     args = parser.parse_args()
 
     def same(a, b):
@@ -94,16 +117,26 @@ def main() -> int:
             client.run(S.run_sweep_case, cases[0])  # every worker imports and loads the compiled kernels first
             client.run(S.run_sweep_cases, cases[:16])
             t_warm = time.perf_counter() - started
-            first = None
+            first, splits = None, []
             for r in range(args.rounds):
                 for path in (("per case", "lock step") if r % 2 == 0 else ("lock step", "per case")):
-                    cpu0 = client.run(time.process_time)
+                    inside = args.inside and path == "lock step"
+                    if inside:
+                        client.run(_task_s, reset=True)
+                    cpu0, here0 = client.run(time.process_time), time.process_time()
                     t0 = time.perf_counter()
                     outcomes = run_tasks(S.run_sweep_case, sweep.cases, client, batch_size=args.batch,
-                                         batch_fn=S.run_sweep_cases if path == "lock step" else None,
+                                         batch_fn=(_timed_tasks if inside else S.run_sweep_cases)
+                                         if path == "lock step" else None,
                                          **(lanes if path == "lock step" else {}))
                     wall = time.perf_counter() - t0
                     cpu1 = client.run(time.process_time)  # the workers' CPU over the run, per case (load-robust)
+                    if inside:
+                        tasks_s, here = sum(client.run(_task_s).values()), time.process_time() - here0
+                        workers_s = sum(cpu1[w] - cpu0[w] for w in cpu0)
+                        splits.append(f"  lock step inside: wall {wall:.3f} s; the workers' CPU {workers_s:.3f} s, "
+                                      f"{tasks_s:.3f} s of it in the tasks, {workers_s - tasks_s:.3f} s around them; "
+                                      f"this process (client and local scheduler) {here:.3f} s")
                     rows.append((path, wall, outcomes, sum(cpu1[w] - cpu0[w] for w in cpu0) / len(sweep.cases)))
                     first = first or outcomes
                     assert same(outcomes, first), "the two paths gave different results"
@@ -127,6 +160,8 @@ def main() -> int:
     for path, wall, _, cpu in rows:
         print(f"  {path:9s}: {wall:6.2f} s, {simulated / wall:8.1f} x real time aggregate; the workers' CPU "
               f"{cpu * 1e3:.2f} ms a case (two idle cores: at most {2 * simulated / len(cases) / cpu:.0f} x)")
+    for line in splits:
+        print(line)
     for path in ("per case", "lock step"):
         walls = [w for p, w, *_ in rows if p == path]
         print(f"  {path:9s}: best {min(walls):.2f} s = {simulated / min(walls):.1f} x")

@@ -3,7 +3,7 @@
 (``runner.run_closed_loops``: the compiled batch and its packing) and the task's Python around it
 (case setup, metrics and verdict), plus a hash of every result field but ``wall_s``.
 
-    .venv/bin/python tests/bench/bench_sweep_task.py [--cases 64] [--tasks 4] [--profile]
+    .venv/bin/python tests/bench/bench_sweep_task.py [--cases 64] [--tasks 4] [--profile] [--sizes 1,4,8,16,...]
 
 The cases are ``bench_sweep.py``'s (Theorem 3, Sec. 3, K on a grid, lag, mass and seed drawn). Run it
 in two trees alternately to compare them (the machine is shared: ratios in the same window, best of
@@ -27,6 +27,12 @@ sys.path.insert(0, str(REPO))
 sys.path.insert(0, str(REPO / "tests" / "bench"))
 
 
+def _cpu(fn, *a) -> float:
+    t = time.process_time()
+    fn(*a)
+    return time.process_time() - t
+
+
 def main() -> int:
     import bench_sweep
 
@@ -37,7 +43,17 @@ def main() -> int:
     parser.add_argument("--cases", type=int, default=64)
     parser.add_argument("--tasks", type=int, default=4, help="tasks timed; the best is printed")
     parser.add_argument("--profile", action="store_true", help="also cProfile three tasks (by own time)")
+    parser.add_argument("--sizes", default="", help="instead: CPU a case of one task of each of these sizes "
+                        "(comma-separated; best of --tasks, each of other cases), then exit")
     args = parser.parse_args()
+    if args.sizes:
+        sizes = [int(x) for x in args.sizes.split(",")]
+        pool = S.load_sweep(bench_sweep.sweep_file(1000, Path(tempfile.mkdtemp()))).cases
+        S.run_sweep_cases(pool[:16])
+        for n in sizes:
+            best = min(_cpu(S.run_sweep_cases, pool[(k * n) % 600:(k * n) % 600 + n]) for k in range(args.tasks))
+            print(f"{REPO.name}: a task of {n:4d} cases, CPU a case {best / n * 1e3:.3f} ms")
+        return 0
     cases = S.load_sweep(bench_sweep.sweep_file(args.cases, Path(tempfile.mkdtemp()))).cases[:args.cases]
     S.run_sweep_cases(cases[:16])
     S.run_sweep_cases(cases)  # compiled kernels loaded, files parsed

@@ -124,15 +124,19 @@ def test_scheduler_and_two_workers_give_the_local_results(local_run, sweep_file,
     assert rows(out / "results.csv") == rows(local_out / "results.csv")
 
 
-def test_a_case_re_run_alone_gives_its_row(local_run, sweep_file, capsys):
+def test_every_case_re_run_alone_gives_its_row(local_run, sweep_file, capsys):
+    """Every row of the local cluster's table is its case's row run alone here (`--case`), every column
+    but the wall time. The sweep's laws are interleaved and run_sweep submits them grouped by law
+    (sweep.submission_order): a row mapped back to the wrong case would show here."""
     _, out = local_run
     table = rows(out / "results.csv")
-    case = next(r for r in table if r["status"] == "ok" and r["law"] == "theorem6")
-    assert S.main([str(sweep_file), "--case", case["case"]]) == 0
-    header, values = capsys.readouterr().out.strip().splitlines()
-    again = dict(zip(header.split(","), values.split(",")))
-    again.pop("wall_s")
-    assert again == case
+    assert {r["law"] for r in table if r["status"] == "ok"} == {"theorem3", "theorem6"}
+    for case in table:
+        assert S.main([str(sweep_file), "--case", case["case"]]) == (0 if case["status"] == "ok" else 1)
+        header, values = capsys.readouterr().out.strip().splitlines()[-2:]
+        again = dict(zip(header.split(","), values.split(",")))
+        again.pop("wall_s")
+        assert again == case
 
 
 def test_the_local_cluster_runs_its_workers_without_the_statistical_profiler():

@@ -207,8 +207,9 @@ def test_reused_trace_blocks_are_per_thread_and_give_the_same_traces():
 
 def test_two_batches_in_one_reused_call_keep_their_own_traces():
     """run_closed_loops(reuse=True) with two lock-step batches in one call (a sweep task of two laws, the
-    cases interleaved as a sweep file lists them): every run's traces equal its traces alone. The second
-    batch once took the first's part of the reused block, so the first law's runs returned the second's."""
+    cases interleaved as a sweep file lists them): every run's traces equal its traces alone. Before 92a0773
+    every batch started at the reused block's start, so the second batch (5 runs) overwrote the traces of the
+    first batch's 5 runs."""
     case = dict(gain_scale=1.0, noise=(0.02, 0.01, 0.0), band=0.0, encoder=0.0, delay=0.0, outliers=0.0, accel=0.0,
                 lag=0.3, ck=False, mass=20000.0, mu=0.3, rail_mu=(0.1, 0.3), v0=12.0)
     scenario = scenario_for(False)

@@ -64,7 +64,7 @@ def _alone(case):
         return _row((None, f"{type(exc).__name__}: {exc}"))
 
 
-@settings(max_examples=8, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=8, deadline=None, suppress_health_check=[HealthCheck.too_slow], derandomize=True)
 @given(task=TASK, order=st.randoms(use_true_random=False))
 def test_a_mixed_task_gives_every_case_its_row_alone_in_any_order_twice_and_in_two_threads(task, order):
     cases = _cases(task)

@@ -247,8 +247,8 @@ def test_the_compiled_sum_is_numpys_sum_for_every_length():
 def test_a_task_of_the_shipped_two_law_sweep_gives_every_case_its_own_row():
     """sweep.run_sweep_cases on the first 16 cases of config/sweeps/ep07_gain_and_adhesion.yaml (Theorem 3
     and Theorem 6 interleaved: two lock-step batches in one task) gives each case the row run_sweep_case
-    gives it alone, every field but the wall time. Before 2026-12-15 the Theorem 3 cases of such a task
-    were judged on Theorem 6's traces (the reused trace block)."""
+    gives it alone, every field but the wall time. Before 92a0773 the first Theorem 3 cases of such a task
+    (as many as the Theorem 6 batch held) were judged on Theorem 6's traces (the reused trace block)."""
     from railslip_sim.evaluation import sweep as S
 
     cases = S.load_sweep(CONFIG / "sweeps" / "ep07_gain_and_adhesion.yaml").cases[:16]
@@ -282,9 +282,9 @@ def test_the_default_task_sizes_come_in_whole_lanes_but_the_first(n, threads, gr
     assert max(body) - min(body) <= 1 and abs(max(body) - size) <= max(1, size // 2)
 
 
-def test_the_sweep_submits_whole_lanes_of_the_compiled_batch():
-    """The compiled batch works in blocks of _NC cases (W's layout); LANES, what sweep.run_sweep passes
-    as the granule, is that block: 1 000 cases on two threads go as 72, 64 x 13, 32, 32, 16, 16."""
+def test_the_lanes_are_the_compiled_batch_s_block_and_split_1000_cases_into_whole_ones():
+    """The compiled batch works in blocks of _NC cases (W's layout); LANES, the granule sweep.run_sweep
+    passes (read, not run, here), is that block: 1 000 cases on two threads go as 72, 64 x 13, 32, 32, 16, 16."""
     from railslip_sim.evaluation.engine import task_sizes
     from railslip_sim.scenarios import kernel
 
@@ -313,7 +313,7 @@ def test_the_default_task_sizes_cover_every_item_once_with_a_shorter_tail(n, thr
         assert tail and max(tail) <= size // 2 + 1
 
 
-def test_the_sweep_submits_each_law_s_cases_together_in_case_order():
+def test_the_submission_order_puts_each_law_s_cases_together_in_case_order():
     """sweep.submission_order on the shipped two-law sweep file (laws interleaved, 240 cases): a
     permutation of the cases, the 120 Theorem 3 cases first and then the 120 Theorem 6 cases, each in case
     order, so that of the default tasks of 16 (engine.task_sizes(240, 2, LANES)) only the one across the
