@@ -292,6 +292,29 @@ def assert_each_cycle_answered_by_its_own_commands(stats, n_axles: int) -> None:
         assert sample_time < sample_time_us(k * 1_000_000), (k, axle, sample_time)
 
 
+def run_can_without_a_frozen_clock(tmp_path, n_axles: int, **kwargs):
+    """run_can, again (up to three runs, each in its own folder) while the controller's frozen-clock
+    watchdog acted in the run: its ramp's frames reached the ECU stamped with an earlier cycle
+    (``ecu_other_cycle``). That watchdog acts when no sample arrives for watchdog_timeout_s (1 s, the
+    parameter's maximum) of wall time, as it must on a vehicle; then the commands after it are ramped in
+    from the ramp, and the run is no longer the offline loop's. Under a CPU hog a DDS sample here was
+    delayed by 1.0 s (1 of 4 tier runs, 2026-12-15; the same unexplained ~1 s block as after the
+    simulator's SIGKILL, docs/fail_safe.md). Every run's counts and stamps are checked; the comparison
+    needs one run without it."""
+    from railslip_sim.ros.can_experiment import run_can
+
+    scenario, controller = REPO / "config" / "ep07_sec3.yaml", REPO / "config" / "ep07_theorem3.yaml"
+    for attempt in range(3):
+        folder = tmp_path / f"run{attempt}"
+        traces, metrics, stats = run_can(scenario, controller, folder, n_axles=n_axles, domain_id=next_domain_id(),
+                                         **kwargs)
+        assert_each_cycle_answered_by_its_own_commands(stats, n_axles)
+        if not stats["ecu_other_cycle"]:
+            return traces, metrics, stats
+    logs = "\n".join(p.read_text()[-2000:] for p in sorted(tmp_path.glob("run*/controller_*.log")))
+    raise AssertionError(f"the frozen-clock watchdog acted in all 3 runs: {stats['ecu_other_cycle'][:5]}\n{logs}")
+
+
 def test_closed_loop_over_virtual_can_equals_the_offline_loop_with_the_dbc_scaling(tmp_path):
     """plant (drive ECU) <-> virtual CAN <-> gateway <-> DDS <-> controller process, lockstep, 1 s
     of the Sec. 3 run: the same numbers as the offline loop whose measurements and commands pass
@@ -299,14 +322,13 @@ def test_closed_loop_over_virtual_can_equals_the_offline_loop_with_the_dbc_scali
     from railslip_control.runtime.parameters import load_params_file, make_estimator, make_law, make_supervisor
     from railslip_sim.evaluation.metrics import run_metrics
     from railslip_sim.gateways.can_drive_ecu import DbcQuantisedPlant
-    from railslip_sim.ros.can_experiment import compare, run_can
+    from railslip_sim.ros.can_experiment import compare
     from railslip_sim.scenarios.loader import build_scenario, load_scenario
     from railslip_sim.scenarios.runner import run_closed_loop
 
     scenario, controller = REPO / "config" / "ep07_sec3.yaml", REPO / "config" / "ep07_theorem3.yaml"
-    traces, metrics, stats = run_can(scenario, controller, tmp_path, domain_id=next_domain_id(), duration_s=1.0)
+    traces, metrics, stats = run_can_without_a_frozen_clock(tmp_path, 1, duration_s=1.0)
     assert stats["cycles"] == 1000 and stats["gateway_rejected"] == 0
-    assert_each_cycle_answered_by_its_own_commands(stats, 1)
     assert not any(math.isnan(x) for x in traces["torque_command_nm"])  # a command for every cycle
     cfg = load_scenario(scenario)
     cfg = build_scenario({**cfg.values, "duration_s": 1.0})
@@ -417,16 +439,15 @@ def test_four_axles_over_can_drive_one_n_joint_controller_through_wheel_speed_ef
 
     from railslip_control.runtime.parameters import load_params_file, make_estimator, make_law, make_supervisor
     from railslip_sim.gateways.can_drive_ecu import DbcQuantisedPlant
-    from railslip_sim.ros.can_experiment import run_can
     from railslip_sim.scenarios.loader import build_scenario, load_scenario
     from railslip_sim.scenarios.runner import run_closed_loop
 
     scenario, controller = REPO / "config" / "ep07_sec3.yaml", REPO / "config" / "ep07_theorem3.yaml"
     cycles = 300
-    traces, _, stats = run_can(scenario, controller, tmp_path, n_axles=4, domain_id=next_domain_id(),
-                               duration_s=cycles * 1e-3, layout="n_axle", transient_s=0.0)
+    # every axle, every cycle, its own stamp (checked in every run)
+    traces, _, stats = run_can_without_a_frozen_clock(tmp_path, 4, duration_s=cycles * 1e-3, layout="n_axle",
+                                                      transient_s=0.0)
     assert stats["cycles"] == cycles and stats["gateway_rejected"] == 0
-    assert_each_cycle_answered_by_its_own_commands(stats, 4)  # every axle, every cycle, its own stamp
     assert not any(k.startswith("effort_unavailable") for k in stats["gateway_not_published"]), stats
     applied = np.array(stats["ecu_commands"])
     assert applied.shape == (cycles - 1, 4) and np.all(applied == applied[:, :1])  # four identical axles
