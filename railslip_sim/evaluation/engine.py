@@ -61,8 +61,8 @@ def dask_client(scheduler: str | None = None, workers: int | None = None) -> Ite
     import dask
 
     # no dashboard, so nothing reads the workers' statistical profiler: off, it no longer samples the running
-    # task's stack every 10 ms (an idle worker's CPU 30 -> 18 ms a second here). The workers take the
-    # config with them when they start.
+    # task's stack every 10 ms (an idle worker's CPU 22.5-23.8 -> 11.5-14.0 ms a second here, docs/benchmarks.md,
+    # sixth pass). The workers take the config with them when they start.
     with dask.config.set({"distributed.worker.profile.enabled": False}):
         cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
                                silence_logs=logging.ERROR)
