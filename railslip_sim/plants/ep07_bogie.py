@@ -265,13 +265,16 @@ class EP07Bogie(IntegratedPlant):
     def _mu(self, curve: AdhesionCurve59, s: float, v: float) -> float:
         return self.params.mu(curve, s, v)
 
-    _packed: tuple | None = None  # (curve, compiled.ep07_pack(params, curve)) for compiled_rk4
+    # (params, curve, compiled.ep07_pack(params, curve)) for compiled_rk4: keyed by both objects (held, so
+    # their ids cannot be reused), as the rig's is by its params; by the curve alone, new params assigned to
+    # the plant (dataclasses.replace of another mass) were integrated with the old ones' packed values
+    _packed: tuple | None = None
 
     def _pack(self):
-        curve = self._curve
-        if self._packed is None or self._packed[0] is not curve:
-            self._packed = (curve, compiled.ep07_pack(self.params, curve))
-        return self._packed[1]
+        params, curve = self.params, self._curve
+        if self._packed is None or self._packed[0] is not params or self._packed[1] is not curve:
+            self._packed = (params, curve, compiled.ep07_pack(params, curve))
+        return self._packed[2]
 
     def compiled_rk4(self, u: float, h: float, n: int) -> list[float] | None:
         """:func:`~railslip_sim.plants.compiled.ep07_rk4`: ep07_rhs and rk4 compiled (same results)."""

@@ -14,6 +14,7 @@ import pytest
 
 from railslip_control.runtime.parameters import load_params_file, make_law
 from railslip_sim.plants import compiled
+from railslip_sim.plants.protocol import rk4
 from railslip_sim.scenarios.loader import load_scenario
 from railslip_sim.scenarios.runner import run_closed_loop
 
@@ -104,3 +105,23 @@ def test_pure_python_is_chosen_by_itself(how, env):
     assert child["available"] is (how == "allow") and child["enabled"] is False
     _, fast = traces("ep07_sec3.yaml", "ep07_theorem3.yaml", True, 0.2)
     np.testing.assert_allclose(child["slip"], fast["slip"], rtol=1e-9, atol=1e-9)
+
+
+
+@pytest.mark.parametrize(("scenario_file", "changed"), [
+    ("ep07_sec3.yaml", {"mass_kg": 60_000.0, "wheel_radius_m": 0.5}),
+    ("rig_lab_stand.yaml", {"receiving_inertia_kg_m2": 0.6, "driving_radius_m": 0.04}),
+])
+def test_new_params_assigned_to_a_plant_are_the_ones_integrated(scenario_file, changed):
+    """A plant packs its compiled parameters once and keeps them; params assigned later (with the same curve
+    object, as dataclasses.replace keeps it) must be the ones integrated, not the first params' packed values
+    (the EP07 bogie kept them by its curve alone, since 1f2a8c9)."""
+    plant = load_scenario(CONFIG / scenario_file).make_plant()
+    x0, h = list(plant.x), plant.params.plant_step_s
+    assert plant.compiled_rk4(1e3, h, 10) is not None  # packs the first params
+    plant.params = dataclasses.replace(plant.params, **changed)
+    fast = plant.compiled_rk4(1e3, h, 10)
+    np.testing.assert_allclose(fast, rk4(plant.rhs, plant.t_s, x0, 1e3, plant.rhs_params(), h, 10),
+                               rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(plant.compiled_derivatives(plant.t_s, x0, 1e3),
+                               plant.rhs(plant.t_s, x0, 1e3, plant.rhs_params()), rtol=1e-12, atol=1e-12)
