@@ -9,6 +9,7 @@ from __future__ import annotations
 import itertools
 import os
 import random
+import re
 import signal
 import subprocess
 import sys
@@ -89,6 +90,12 @@ class RosHarness:
 
     def log(self, proc) -> str:
         return Path(proc.log_path).read_text()
+
+    def log_times(self, proc, text: str) -> list[float]:
+        """The times (the node's wall clock, rcutils' console format ``[LEVEL] [seconds] [name]: message``,
+        the clock of time.time()) of ``proc``'s log lines whose message holds ``text``."""
+        return [float(m.group(1)) for m in re.finditer(r"^\[\w+\] \[(\d+\.\d+)\] \[[^\]]*\]: (.*)$",
+                                                         self.log(proc), re.M) if text in m.group(2)]
 
     def wait_for_controller(self, timeout_s: float = 30.0) -> None:
         self.spin_until(lambda: self.node.count_subscribers(C.WHEEL_SPEED) > 0

@@ -384,6 +384,9 @@ class ControllerNode(LifecycleNode):
             for line in c.log:
                 self.get_logger().error(line if self.single else f"{joint}: {line}")
             c.log.clear()
+            for line in c.notes:  # after the publish: the line's time is when the command left the node
+                self.get_logger().info(line if self.single else f"{joint}: {line}")
+            c.notes.clear()
 
     def _guard_change_state(self) -> None:
         """~/change_state with a transition the current state does not have (configure while

@@ -119,6 +119,7 @@ class ControllerCore:
         self.steps = 0
         self.events: dict[str, int] = defaultdict(int)
         self.log: list[str] = []  # ERROR lines for the node's logger (drained by the node)
+        self.notes: list[str] = []  # INFO lines for the node's logger, logged after the publish (drained by the node)
         self._ramp_in = False
         self._retune_pending = False
         self.vehicle: tuple[VehicleStage, int] | None = None  # (the stage over the node's cores, this joint)
@@ -550,6 +551,9 @@ class ControllerCore:
             self.law.hold("watchdog", elapsed_s)
             stamp = clock_ns if clock_ns is not None else (self.last_step_ns or 0)
         if command == 0.0 and (self._wd_sent_zero_ns is None or now - self._wd_sent_zero_ns >= HEARTBEAT_NS):
+            if self._wd_sent_zero_ns is None:  # the ramp's end: when, on the wall clock, is in the log line's time
+                self.notes.append(f"watchdog: 0 N m, {(wall_ns - self.last_trigger_wall_ns) * 1e-9:.3f} s of wall "
+                                  f"time after the last {WHEEL_SPEED} sample")
             self._wd_sent_zero_ns = now
         return self.output(stamp, command, "watchdog", math.nan, step=False)
 

@@ -324,12 +324,15 @@ def test_watchdog_ramps_torque_to_zero_when_the_simulator_dies(ros, tmp_path):
     """Kill the simulator mid-run (SIGKILL, no goodbye): the torque command gets to 0
     monotonically, in ramp steps, and /diagnostics says why. How soon is a wall-time property
     (the ramp runs on the wall clock once /clock is frozen): within watchdog_timeout_s (0.1 s) plus
-    |T|/torque_ramp_nm_s (at most 80 kN m / 100 kN m/s = 0.8 s) plus a slack of 0.6 s + one tick:
-    this machine stalls a process for up to 0.6 s under load, which delays this test's receipt;
+    |T|/torque_ramp_nm_s (at most 80 kN m / 100 kN m/s = 0.8 s) plus a slack of 0.3 s + one tick,
     plus the time the controller itself reports it could not run (a late tick then ramps by the
-    whole elapsed time, not further), as the fault-injection test judges its bounds. Judged by
-    stamps and counts too: no command after the last real answer is above it, and the ramp needs
-    more than one step (no jump to 0)."""
+    whole elapsed time, not further), as the fault-injection test judges its bounds. When is read
+    off the controller's own log line for its 0 N m, written right after that publish (the machine's
+    wall clock, which this process reads too), not off this process's receipt: once, under a CPU
+    hog, the delivery to this process was held ~1.2 s after the SIGKILL while the controller had
+    published on time and reported no stall (docs/fail_safe.md, "Where the watchdog runs"). The
+    0 N m must still arrive here. Judged by stamps and counts too: no command after the last real
+    answer is above it, and the ramp needs more than one step (no jump to 0)."""
     ctl = ros.start("railslip_control.ros.controller_node", CONFIG / "ep07_theorem3.yaml",
                     "start_enabled:=true", "use_sim_time:=true")
     ros.wait_for_controller()
@@ -337,9 +340,9 @@ def test_watchdog_ramps_torque_to_zero_when_the_simulator_dies(ros, tmp_path):
     ros.spin_until(lambda: len(ros.commands) > 500, 60.0, "500 simulated steps")
     sim.send_signal(signal.SIGKILL)
     sim.wait()
-    killed = time.monotonic()
-    # Wait for the 0 N m itself (the bound below is judged on its receipt time), not a fixed window
-    # that a stall of this process could end before the ramp does.
+    killed, killed_wall = time.monotonic(), time.time()
+    # Wait for the 0 N m itself, not a fixed window that a stall of this process could end before the
+    # ramp does.
     ros.spin_until(lambda: any(c[0] > killed and c[2] == 0.0 for c in ros.commands), 10.0, "0 N m after the kill")
     ros.spin_for(0.1)
     # Which commands are the ramp is judged by stamps, not by when this process happened to receive
@@ -352,7 +355,8 @@ def test_watchdog_ramps_torque_to_zero_when_the_simulator_dies(ros, tmp_path):
     torque_at_kill = abs(ramp[0][2])
     assert torque_at_kill > 10_000.0
     assert len(ramp) > 1, "the controller published nothing after the simulator died"
-    zero_at = next(c[0] for c in ramp if c[2] == 0.0)
+    zero_logged = ros.log_times(ctl, "watchdog: 0 N m")
+    assert len(zero_logged) == 1, ros.log(ctl)[-3000:]  # one ramp, one end (the heartbeats are not logged)
     magnitudes = [abs(c[2]) for c in ramp]
     seen = [(round(c[0] - killed, 3), c[1], c[2]) for c in ramp[:40]]  # (s after the kill, stamp, N m)
     assert all(b <= a for a, b in zip(magnitudes, magnitudes[1:])), seen
@@ -371,10 +375,10 @@ def test_watchdog_ramps_torque_to_zero_when_the_simulator_dies(ros, tmp_path):
     pairs = {tuple(int(x) for x in item.split(":")) for value in stalls for item in value.split(";") if item}
     ramp_from = last_stamp + ros.stamp_base_ns  # the node clock at the last real answer
     stalled_s = sum(length for end, length in pairs if end >= ramp_from) * 1e-9
-    # how soon: watchdog_timeout_s + |T|/torque_ramp_nm_s + 0.6 s (this process's receipt under
-    # load) + one tick, plus the time the node reports it could not run
-    assert zero_at - killed <= 0.1 + torque_at_kill / 100_000.0 + 0.6 + 0.01 + stalled_s, (seen, sorted(pairs),
-                                                                                           ros.log(ctl)[-3000:])
+    # how soon: watchdog_timeout_s + |T|/torque_ramp_nm_s + 0.3 s + one tick, plus the time the node
+    # reports it could not run; by the controller's clock and log, after this process saw the kill
+    assert zero_logged[0] - killed_wall <= 0.1 + torque_at_kill / 100_000.0 + 0.3 + 0.01 + stalled_s, (
+        seen, sorted(pairs), ros.log(ctl)[-3000:])
     # ramped, not cut: two steps or more between the last answer and 0 -- or, if a stall covers
     # what was left of the ramp, one: a late tick ramps by the whole elapsed time, no further
     longest_s = max((length for _, length in pairs), default=0) * 1e-9

@@ -248,6 +248,27 @@ def test_wall_watchdog_in_real_time_holds_the_law_and_stamps_with_the_node_clock
     assert resumed[0].status == "ramping" and abs(resumed[0].command_nm) <= RAMP * 2e-3 + 1e-9  # dt: 2 periods
 
 
+def test_the_watchdog_ramp_s_end_is_noted_once_with_its_wall_time_and_not_for_the_heartbeats():
+    """The node logs core.notes after the publish; a test of the node reads the ramp's end off that
+    line's time (tests/dds/test_ros_nodes.py), so it must come once per ramp, with the first 0 N m."""
+    core = core_for("theorem3")
+    for k in range(1, 101):
+        feed(core, k, wall_ns=k * MS, now_ns=k * MS)
+    outs = [(i, core.tick(100 * MS + i * 10 * MS, 100 * MS + i * 10 * MS)) for i in range(1, 400)]
+    zeros = [i for i, o in outs if o is not None and o.command_nm == 0.0]
+    assert len(zeros) >= 3  # the first 0 N m, then the heartbeats a second apart
+    assert len(core.notes) == 1
+    first = zeros[0] * 10 * MS
+    assert core.notes[0] == f"watchdog: 0 N m, {first * 1e-9:.3f} s of wall time after the last wheel_speed sample"
+    core.notes.clear()
+    for k in range(6000, 6300):  # good samples again (the torque ramps in), then silent again
+        feed(core, k, wall_ns=k * MS, now_ns=k * MS)
+    assert core.applied_nm != 0.0 and not core.notes
+    for i in range(1, 300):
+        core.tick(6300 * MS + i * 10 * MS, 6300 * MS + i * 10 * MS)
+    assert len(core.notes) == 1
+
+
 def test_a_trigger_that_arrives_late_is_in_the_nodes_account_merged_and_reported():
     """The wall watchdog counts from a sample's arrival: a wheel-speed sample re-sent by the
     transport 110 ms after its stamp holds the torque that much longer than its stamp says. The
