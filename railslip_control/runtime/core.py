@@ -89,6 +89,10 @@ class ControllerCore:
         self.values = {**P.defaults(), **values}
         self.sim_time = bool(sim_time)
         self.law = P.make_law(self.values)
+        # the limits the output stage enforces (|T| <= torque_max, the ramps): the newest accepted values',
+        # from the update on, also in steps that never reach the law (a rejected trigger, the watchdog),
+        # where law.limits are still the old ones until the law is retuned at its next step
+        self.limits = self.law.limits
         self.estimator = P.make_estimator(self.values)
         self.supervisor = P.make_supervisor(self.values)
         self.requested_slip = math.nan  # s_d before the supervisor (desired_slip is the law's)
@@ -173,6 +177,7 @@ class ControllerCore:
         reasons = P.validate_update(self.values, changes)
         if not reasons:
             self.values.update(changes)
+            self.limits = P.build_settings(self.values)[2]
             self._retune_pending = True
         return reasons
 
@@ -480,12 +485,12 @@ class ControllerCore:
 
     def _limit(self, command: float, dt_s: float, rate_limited: bool) -> float:
         """The last stage: |T| <= torque_max, and the rate limit while not tracking."""
-        t_max = self.law.limits.torque_max_nm
+        t_max = self.limits.torque_max_nm
         if not math.isfinite(command):
             command = 0.0
         previous = self.applied_nm
         if rate_limited and previous is not None:
-            step = self.law.limits.torque_ramp_nm_s * dt_s
+            step = self.limits.torque_ramp_nm_s * dt_s
             command = min(max(command, previous - step), previous + step)
         return min(max(command, -t_max), t_max)
 
@@ -540,8 +545,9 @@ class ControllerCore:
             return None
         self._wd_last_ns = now
         elapsed_s = since * 1e-9
-        step = self.law.limits.torque_ramp_nm_s * elapsed_s
-        command = min(max(0.0, current - step), current + step)
+        step = self.limits.torque_ramp_nm_s * elapsed_s
+        t_max = self.limits.torque_max_nm  # a limit lowered while the samples are gone: at once, as in a step
+        command = min(max(min(max(0.0, current - step), current + step), -t_max), t_max)
         if kind == "frozen":
             self._wd_nm = command
             stamp = self.last_step_ns if clock_ns is None else min(clock_ns, self.last_step_ns)

@@ -168,6 +168,29 @@ def test_lowering_the_torque_limit_takes_effect_at_once():
     assert all(abs(o.command_nm) <= 1000.0 for o in steps(core, 21, 5))
 
 
+@pytest.mark.parametrize("then", ["rejected_trigger", "watchdog"])
+def test_a_lowered_torque_limit_holds_in_steps_that_never_reach_the_law(then):
+    """The limit lowered, and the next triggers rejected (a NaN wheel speed: answered with a ramp) or gone (the
+    watchdog ramps): the commands are within the new limit from the first on, as in a step that reaches the
+    law. The law is retuned at its next step, and these outputs used its old limit: 80 kN m ramping down
+    for 0.8 s against a limit of 1 kN m."""
+    core = core_for("theorem3")
+    for k in range(1, 21):
+        feed(core, k, now_ns=k * MS, wall_ns=k * MS)
+    assert abs(core.applied_nm) > 10_000.0
+    assert not core.update({"limits.torque_max_nm": 1000.0})
+    if then == "rejected_trigger":
+        outs = []
+        for k in range(21, 26):
+            outs += feed(core, k, omega=math.nan, now_ns=k * MS, wall_ns=k * MS)
+        assert [o.status for o in outs] == ["invalid_input"] * 5
+    else:
+        outs = [o for w in range(130, 200, 10) if (o := core.tick(w * MS, w * MS)) is not None]
+        assert outs and {o.status for o in outs} == {"watchdog"}
+    assert all(abs(o.command_nm) <= 1000.0 for o in outs), [o.command_nm for o in outs]
+    assert outs[-1].command_nm < outs[0].command_nm or outs[-1].command_nm == 0.0  # and it ramps on to 0
+
+
 def test_an_absurd_acceleration_is_rejected_and_the_law_restarts_only_if_it_gets_through():
     """Theorem 6 and an acceleration of 1e300: through the core it is implausible (rejected, the
     command ramps); handed to the law directly the law restarts its state instead of raising."""
