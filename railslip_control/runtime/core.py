@@ -349,7 +349,7 @@ class ControllerCore:
         estimator.type is kalman)."""
         s_d, s_d_rate = float(self.values["s_d"]), 0.0
         desired = latest.get(DESIRED_SLIP)
-        if desired is not None and abs(t_ns - desired.stamp_ns) <= self.monitor.stale_after_ns:
+        if desired is not None:  # fresh: a step with a stale one (required or not) was held before it got here
             s_d, s_d_rate = desired.value, desired.extra
         accel = latest.get(VEHICLE_ACCELERATION)
         omega, v, accel_m_s2 = self.estimator.step(trigger.value, latest[VEHICLE_VELOCITY].value,
@@ -438,14 +438,21 @@ class ControllerCore:
 
     def _desired_slip_stale(self, t_ns: int) -> list[str]:
         """An optional desired_slip that came and then went stale (older than stale_after_s against
-        the trigger): the step is held. The s_d parameter stands in only while no desired_slip ever
-        came; before, a stream that stopped while braking (s_d -0.1) fell back to the parameter's
-        +0.1 after stale_after_s: traction while braking."""
+        the trigger, or ahead of it by more than stamps.future_tolerance_s, as a required input): the
+        step is held. The s_d parameter stands in only while no desired_slip ever came; before, a
+        stream that stopped while braking (s_d -0.1) fell back to the parameter's +0.1 after
+        stale_after_s: traction while braking (and so did one stamped 20-50 ms ahead of the trigger,
+        required or not, until 2026-12-15)."""
         sample = self.monitor.latest.get(DESIRED_SLIP)
-        if sample is None or t_ns - sample.stamp_ns <= self.monitor.stale_after_ns:
+        if sample is None:
             return []
-        return [f"{DESIRED_SLIP}: {(t_ns - sample.stamp_ns) / 1e6:.1f} ms old (the s_d parameter stands in only "
-                "while no desired_slip came)"]
+        age = t_ns - sample.stamp_ns
+        if age > self.monitor.stale_after_ns:
+            return [f"{DESIRED_SLIP}: {age / 1e6:.1f} ms old (the s_d parameter stands in only "
+                    "while no desired_slip came)"]
+        if -age > self.monitor.future_tolerance_ns:  # as a required input's rule (InputMonitor.stale)
+            return [f"{DESIRED_SLIP}: {-age / 1e6:.1f} ms ahead of {WHEEL_SPEED}"]
+        return []
 
     def _demand_stale(self, t_ns: int) -> list[str]:
         """Why the traction_demand cannot be used for the step at ``t_ns`` (none yet, older than

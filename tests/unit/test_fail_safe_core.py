@@ -523,6 +523,31 @@ def test_an_optional_desired_slip_that_stops_ramps_to_zero_instead_of_falling_ba
     assert {o.status for o in steps(plain, 1, 300)[-50:]} <= set(TRACKING)
 
 
+@pytest.mark.parametrize("required", [False, True])
+@pytest.mark.parametrize("lead_ms", [30, 45, 60])
+def test_a_desired_slip_stamped_ahead_of_the_trigger_is_never_replaced_by_the_parameter(required, lead_ms):
+    """A desired_slip stream whose stamps run ahead of wheel_speed's (its source's clock ahead by 30-45 ms,
+    within stamps.future_tolerance_s 50 ms; or 60 ms, beyond it): its s_d = -0.1 is used, or the step is held
+    as for a stale input (ramp to 0), never the s_d parameter's +0.1. Before, a desired_slip more than
+    stale_after_s (20 ms) ahead was neither stale nor used: the law tracked +0.1, from -80 kN m of braking
+    to +80 kN m of traction in a few steps, unramped (status saturated), required or optional."""
+    core = core_for("theorem3", **{"s_d": 0.1, "require_desired_slip": required})
+    for k in range(1, 200):
+        core.offer(DESIRED_SLIP, Sample(k * MS, -0.1, 0.0))
+        feed(core, k, omega=15.2, v=10.0, i_q=-600.0)
+    braking = core.applied_nm
+    assert braking < 0.0
+    outs = []
+    for k in range(200, 400):
+        core.offer(DESIRED_SLIP, Sample((k + lead_ms) * MS, -0.1, 0.0))
+        outs += feed(core, k, omega=15.2, v=10.0, i_q=-600.0)
+    assert len(outs) >= 195 and all(o.command_nm <= 0.0 for o in outs), "never traction while braking"
+    if lead_ms < 50:
+        assert core.law.s_d == -0.1 and {o.status for o in outs} <= set(TRACKING)
+    else:
+        assert {o.status for o in outs} == {"stale_input"} and outs[-1].command_nm > braking
+
+
 def test_a_gateway_whose_every_wheel_speed_is_rejected_is_told_why_on_diagnostics():
     """A gateway stamping on another clock (bus time, a missing use_sim_time): every wheel-speed
     sample is too old, nothing is answered, and the watchdog (armed by an accepted sample) never
