@@ -85,7 +85,7 @@ def evaluate_one(path: str, wheel_radius_m: float = 0.625, axle: str = N.DEFAULT
             traces, contents = traces_in_bulk(path, wheel_radius_m, axle)
             row["decoded"] = "bulk"
         except LayoutError:
-            traces, contents = traces_per_message(path, wheel_radius_m)
+            traces, contents = traces_per_message(path, wheel_radius_m, axle)
             row["decoded"] = "per message"
         if contents.truncated:
             raise BagError(f"truncated ({contents.problem}); {traces['t_s'].size} steps in its complete chunks")

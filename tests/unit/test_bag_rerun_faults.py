@@ -181,3 +181,39 @@ def test_a_bag_of_two_namespaces_is_a_clear_error_for_evaluation_and_re_run(reco
     with pytest.raises(BagError, match=r"/b1/\w+ and /b2/\w+ are both"):
         bag_rerun.rerun(two, values)
     assert E.traces_from_bag(bag)[0]["t_s"].size == 400  # one namespace: evaluated as before
+
+
+def test_a_fleet_row_decoded_message_by_message_is_the_axle_asked_for(tmp_path):
+    """A fleet row (evaluate BAGS --axle axle_2) of a bag the bulk decoder does not take (here one
+    torque_command with a frame id: another layout), so decoded message by message: the commands of the
+    axle asked for, as ``evaluate`` of that bag alone gives them. Before, the fleet's message-by-message
+    path was not given the axle: it evaluated axle_1's commands (here a constant 1 kN m, a torque total
+    variation of 0 instead of the run's)."""
+    from railslip_sim.evaluation import bag_evaluation as E
+    from railslip_sim.evaluation.bulk_decode import LayoutError
+    from railslip_sim.evaluation.fleet import METRICS, evaluate_one
+    from railslip_sim.evaluation.metrics import run_metrics
+
+    cfg = load_scenario(CONFIG / "ep07_sec3.yaml")
+    values = load_params_file(CONFIG / "ep07_theorem3.yaml")
+    traces = run_closed_loop(cfg.make_plant(), make_law(values), dataclasses.replace(cfg.scenario, duration_s=0.8),
+                             estimator=make_estimator(values))
+    bag = bag_rerun.write_run_bag(traces, tmp_path / "bag", current_map(values))
+
+    def two_joints(topic, i, typ, data):
+        if topic != "/torque_command":
+            return typ, data
+        js = deserialize_message(data, JointState)
+        msg = C.torque_commands_msg(C.stamp_ns(js), ["axle_1", "axle_2"], [1000.0, js.effort[0]])
+        msg.header.frame_id = "base_link" if i == 7 else ""
+        return typ, serialize_message(msg)
+
+    two = rewrite(bag, tmp_path / "two", two_joints)
+    with pytest.raises(LayoutError):
+        E.traces_in_bulk(two, axle="axle_2")
+    alone = run_metrics(E.traces_from_bag(two, axle="axle_2")[0])
+    row = evaluate_one(str(two), axle="axle_2")
+    assert row["status"] == "ok" and row["decoded"] == "per message", row
+    assert alone.torque_total_variation_nm > 1e4
+    for m in METRICS:
+        assert row[m] == getattr(alone, m) or (row[m] != row[m] and getattr(alone, m) != getattr(alone, m)), m
