@@ -71,9 +71,10 @@ def _dmu59(mu_max, s_max, k, s):
 
 
 @_njit
-def _params(pv, mu_max, s_max):
-    """compiled.ep07_params(pv) with the period's rail curve."""
-    return (pv[0], pv[1], pv[2], pv[3], pv[4], pv[5], pv[6], pv[7], mu_max, s_max, pv[10], pv[11], pv[12], pv[13],
+def _params(pv, mu_max, s_max, kappa):
+    """compiled.ep07_params(pv) with the period's rail curve (all three of its constants: a rail change may
+    have a kappa of its own, as the kernel's rc_kappa)."""
+    return (pv[0], pv[1], pv[2], pv[3], pv[4], pv[5], pv[6], pv[7], mu_max, s_max, kappa, pv[11], pv[12], pv[13],
             pv[14])
 
 
@@ -114,14 +115,15 @@ def _jac(w, v, u, normal, p, friction, resistance, jx, ju):
 
 
 @_njit
-def _rollout(x0, t0, k0, u, mu_k, smax_k, weight, h, n_sub, dt, pv, friction, resistance, want_grad, a_out, b_out,
-             g_out, x_out):
+def _rollout(x0, t0, k0, u, mu_k, smax_k, kappa_k, weight, h, n_sub, dt, pv, friction, resistance, want_grad, a_out,
+             b_out, g_out, x_out):
     """From state x0 (omega, v, T_N, distance) at clock t0 = the clock of sample k0, hold u[i] over
     period k0 + i (i < len(u)) and integrate as the plant does (compiled._ep07_rhs_s, protocol.rk4's
     arithmetic). Returns sum_i weight[i] F_a(sample k0 + i) over the samples k0 .. k0 + len(u) - 1.
     With ``want_grad`` also each period's tangent map: a_out[i] (3 x 3) = d x_{i+1} / d x_i,
     b_out[i] = d x_{i+1} / d u_i, g_out[i] = weight[i] d F_a(sample i) / d x_i; x_out[i] the state at
-    sample i (len(u) + 1 rows). x0 is left at the state after the last period."""
+    sample i (len(u) + 1 rows). x0 is left at the state after the last period. With no torque lag (tau = 0)
+    T_N is gamma u over the period, set at its start as EP07Bogie.before_step sets it."""
     n = u.shape[0]
     w, v, tn, d = x0[0], x0[1], x0[2], x0[3]
     t = t0
@@ -133,7 +135,7 @@ def _rollout(x0, t0, k0, u, mu_k, smax_k, weight, h, n_sub, dt, pv, friction, re
     dk = np.empty((4, 3, 4))
     dxs = np.empty((3, 4))
     for i in range(n):
-        p = _params(pv, mu_k[i], smax_k[i])
+        p = _params(pv, mu_k[i], smax_k[i], kappa_k[i])
         normal_t = compiled._normal(p, t)
         f = _force_and_grad(w, v, normal_t, p, grad2)
         total += weight[i] * f
@@ -146,6 +148,11 @@ def _rollout(x0, t0, k0, u, mu_k, smax_k, weight, h, n_sub, dt, pv, friction, re
                 for c_ in range(4):
                     sen[r_, c_] = 1.0 if r_ == c_ else 0.0
         ui = u[i]
+        if p[6] == 0.0:  # tau = 0: T_N = gamma T_z from the period's start (before_step), d T_N / d u = gamma
+            tn = p[7] * ui
+            if want_grad:
+                sen[2, 2] = 0.0
+                sen[2, 3] = p[7]
         tt = t
         n_t = normal_t
         for _ in range(n_sub):
@@ -281,6 +288,7 @@ class HindsightProblem:
         self.clock = clock
         self.mu_k = np.array([c.mu_max for c in curves])
         self.smax_k = np.array([c.s_max for c in curves])
+        self.kappa_k = np.array([c.kappa for c in curves])
         avail = np.array([p.peak(c, 0.0)[1] * p.normal_force(tk) for c, tk in zip(curves, clock)])
         inside = clock >= self.t_from_s
         self.weight = np.where(inside, math.copysign(1.0, self.sign) / avail[inside].sum(), 0.0)
@@ -318,7 +326,7 @@ class HindsightProblem:
             xs = np.empty((1, 3))
         x_in = x.copy()
         total = _rollout(x_in, self.clock[k0], k0, u, self.mu_k[k0:k0 + n], self.smax_k[k0:k0 + n],
-                         self.weight[k0:k0 + n], self.h, self.n_sub, self.dt_s, self.pv, self.friction,
+                         self.kappa_k[k0:k0 + n], self.weight[k0:k0 + n], self.h, self.n_sub, self.dt_s, self.pv, self.friction,
                          self.resistance, want_grad, a, b, g, xs)
         return total, (a, b, g, xs), x_in
 

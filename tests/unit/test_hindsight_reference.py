@@ -74,6 +74,29 @@ def test_the_gradient_is_the_discrete_plants(kappa):
     assert np.all(np.abs(adjoint) > 0)
 
 
+@pytest.mark.parametrize("plant", ["no torque lag", "a rail change with its own kappa"])
+def test_the_problem_is_the_plant_without_a_torque_lag_and_with_a_rail_of_another_kappa(plant):
+    """Two plants the reference accepts and used to model wrongly: tau = 0 (T_N = gamma T_z from the period's
+    start, as EP07Bogie.before_step sets it; the reference held T_N at its start value, so no command reached
+    the plant: 0.81 against the runner's 0.006) and a rail change whose curve has another kappa (the reference
+    took the first curve's for every period: 0.0126 against 0.0248). Scored as the runner scores them, and
+    the gradient is the discrete plant's."""
+    from railslip_sim.plants.ep07_bogie import RailChange
+    from railslip_control.models.adhesion import AdhesionCurve59
+
+    kw = {"torque_lag_s": 0.0} if plant == "no torque lag" else {
+        "rail_changes": (RailChange(0.6, AdhesionCurve59(0.15, 0.06, 1.5)),)}
+    cfg = _case(duration_s=1.0, **kw)
+    rng = np.random.default_rng(3)
+    u = np.clip(35_000.0 + np.cumsum(rng.normal(0.0, 2_000.0, 1000)), -T_MAX, T_MAX)
+    problem = H.HindsightProblem(cfg.make_plant(), 1000, 1e-3, T_MAX)
+    assert problem.utilisation(u) == pytest.approx(problem.score(u, cfg)["utilisation_run"], abs=1e-12)
+    adjoint, fd = H.check_gradient(problem, np.full(1000, 30_000.0), [300, 520, 620, 700, 990], k0=200,
+                                   step_nm=0.05)
+    np.testing.assert_allclose(adjoint, fd, rtol=2e-3, atol=1e-12)
+    assert np.all(np.abs(adjoint) > 0)
+
+
 def test_on_a_constant_rail_the_optimum_holds_the_peak():
     cfg = _case(duration_s=1.0)
     problem = H.HindsightProblem(cfg.make_plant(), 1000, 1e-3, T_MAX)
