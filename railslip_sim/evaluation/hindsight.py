@@ -43,8 +43,28 @@ except ImportError:  # pragma: no cover - numba is in the venv; without it the r
 __all__ = ["HindsightProblem", "LevelResult", "OptimalResult", "CommandPlayback", "optimise", "check_gradient"]
 
 
+if numba is not None:
+    import hashlib
+    import os
+    from pathlib import Path
+
+    # numba's cache checks only the cached function's own file, and _rollout compiles compiled.py's functions
+    # (_ep07_rhs_s, _normal, _mu59) into its own code: a cache keyed by this file alone ran the plant of an older
+    # compiled.py after it changed. So the cache lives in a folder named after both sources, as the kernel's
+    _STAMP = hashlib.sha1(b"".join(Path(f).read_bytes() for f in (__file__, compiled.__file__))).hexdigest()[:16]
+    _CACHE_DIR = os.path.join(numba.config.CACHE_DIR or str(Path.home() / ".cache" / "railslip" / "numba"),
+                              f"hindsight_{_STAMP}")
+
+
 def _njit(func):
-    return numba.njit(cache=True, nogil=True)(func) if numba is not None else func
+    if numba is None:
+        return func
+    saved = numba.config.CACHE_DIR  # read when the dispatcher is made (its cache locator), then put back
+    numba.config.CACHE_DIR = _CACHE_DIR
+    try:
+        return numba.njit(cache=True, nogil=True)(func)
+    finally:
+        numba.config.CACHE_DIR = saved
 
 
 @_njit

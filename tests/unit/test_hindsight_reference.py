@@ -137,3 +137,46 @@ def test_the_reference_refuses_what_it_does_not_model():
 def test_the_playback_holds_its_last_command():
     law = H.CommandPlayback([1.0, 2.0], model=None)
     assert [law.step(0, 1, 0, 0.1, 1e-3) for _ in range(3)] == [1.0, 2.0, 2.0]
+
+
+PROBE = """
+import numpy as np
+from railslip_sim.evaluation import hindsight as H
+pv = np.array([0.625, 60.0, 2e4, 196133.0, 0.1, 2.0, 0.3, 1.0, 0.34, 0.096, 2.0, 0.0, 0.5, 5.0, 1.0])
+n, x = 5, np.array([17.0, 10.0, 30000.0, 0.0])
+print(repr(H._rollout(x, 0.0, 0, np.full(n, 3e4), np.full(n, 0.34), np.full(n, 0.096), np.full(n, 2.0), np.ones(n),
+                      1e-4, 10, 1e-3, pv, np.linspace(0, 9600, 81), np.linspace(0, 1e5, 101), False,
+                      np.empty((0, 3, 3)), np.empty((0, 3)), np.empty((0, 3)), np.empty((1, 3)))))
+"""
+
+
+def test_a_change_to_the_compiled_plant_is_not_hidden_by_the_references_cache(tmp_path):
+    """The reference's rollout compiles the plant's compiled functions (compiled.py) into its own code, and
+    numba's cache checks only the cached function's own file: after compiled.py changed (here N(t) doubled),
+    a cache made before ran the old plant (273 839 N against 344 937 N). Its cache is named after both
+    sources now, so the change recompiles it. (Copies of the two modules, in their own cache folder.)"""
+    import os
+    import shutil
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    repo = Path(__file__).resolve().parents[2]
+    for f in ("railslip_sim/__init__.py", "railslip_sim/plants/__init__.py", "railslip_sim/plants/compiled.py",
+              "railslip_sim/evaluation/__init__.py", "railslip_sim/evaluation/hindsight.py"):
+        (tmp_path / f).parent.mkdir(parents=True, exist_ok=True)
+        shutil.copy(repo / f, tmp_path / f)
+
+    def probe(cache):
+        env = {**os.environ, "PYTHONPATH": str(tmp_path), "NUMBA_CACHE_DIR": str(tmp_path / cache)}
+        out = subprocess.run([sys.executable, "-c", PROBE], capture_output=True, text=True, env=env, check=True,
+                             timeout=300, cwd=tmp_path)
+        return float(out.stdout.split()[-1])
+
+    before = probe("cache")
+    source = tmp_path / "railslip_sim/plants/compiled.py"
+    text = source.read_text()
+    assert text.count("    return p[E_N0] * (1.0 + p[E_OSC]") == 1
+    source.write_text(text.replace("    return p[E_N0] * (1.0 + p[E_OSC]", "    return 2.0 * p[E_N0] * (1.0 + p[E_OSC]"))
+    after, fresh = probe("cache"), probe("fresh_cache")
+    assert after == fresh != before
