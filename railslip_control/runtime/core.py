@@ -335,6 +335,13 @@ class ControllerCore:
         if (P.supervisor_settings(self.values), P.peak_seeking_settings(self.values), wanted_hand_back) != (
                 sup.settings, front, hand_back):
             self.supervisor = P.make_supervisor(self.values)
+        else:  # its state kept, as the estimator's; but the model and the drive's limit are the new ones (the
+            # landing prediction, the adhesion observers), as make_supervisor gives a node started with them
+            model, gains, limits = P.build_settings(self.values)
+            sup.model, sup.torque_max_nm = model, gains.gamma0 * limits.torque_max_nm
+            for seeker in (sup.peak_seeker, sup.hand_back_seeker):
+                if seeker is not None:
+                    seeker.observer.model = model
         if P.estimator_settings(self.values) != self.estimator.settings:  # else keep its state
             self.estimator = P.make_estimator(self.values)
         else:

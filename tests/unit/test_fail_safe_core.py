@@ -191,6 +191,30 @@ def test_a_lowered_torque_limit_holds_in_steps_that_never_reach_the_law(then):
     assert outs[-1].command_nm < outs[0].command_nm or outs[-1].command_nm == 0.0  # and it ramps on to 0
 
 
+@pytest.mark.parametrize("s_d_mode", ["fixed", "peak_seeking"])
+def test_a_live_update_of_the_model_and_the_limit_reaches_the_supervisor(s_d_mode):
+    """A live update of model.* or limits.torque_max_nm keeps the re-adhesion supervisor's state (no
+    supervisor.* changed) but must give it, and its peak seekers' adhesion observers, the new model and drive
+    limit, as a node started with them has: the landing prediction and the observers used the old wheel
+    radius, inertia and torque limit until the node restarted."""
+    base = P.load_params_file(P.config_dir() / "ep07_theorem3_cfb.yaml")
+    core = ControllerCore({**base, "start_enabled": True, "s_d_mode": s_d_mode})
+    steps(core, 1, 20)
+    kept = core.supervisor
+    assert not core.update({"model.wheel_radius_m": 0.55, "model.wheel_inertia_kg_m2": 90.0,
+                            "limits.torque_max_nm": 30_000.0})
+    steps(core, 21, 1)
+    fresh = P.make_supervisor(core.values)
+    sup = core.supervisor
+    assert sup is kept and sup.model == fresh.model and sup.torque_max_nm == fresh.torque_max_nm == 30_000.0
+    for seeker, new in ((sup.peak_seeker, fresh.peak_seeker), (sup.hand_back_seeker, fresh.hand_back_seeker)):
+        assert (seeker is None) == (new is None)
+        if seeker is not None:
+            assert seeker.observer.model == new.observer.model
+    for s, rate, omega, torque in ((0.3, -2.0, 22.0, 20_000.0), (0.25, -1.0, 21.0, 35_000.0)):
+        assert sup.landing_stop(s, rate, omega, torque, 1.0) == fresh.landing_stop(s, rate, omega, torque, 1.0)
+
+
 def test_an_absurd_acceleration_is_rejected_and_the_law_restarts_only_if_it_gets_through():
     """Theorem 6 and an acceleration of 1e300: through the core it is implausible (rejected, the
     command ramps); handed to the law directly the law restarts its state instead of raising."""
