@@ -346,6 +346,8 @@ class ControllerCore:
             self.estimator = P.make_estimator(self.values)
         else:
             self.estimator.model, self.estimator.limits = P.build_settings(self.values)[0::2]
+        if self.vehicle is not None:  # the stage's limit and model (redistribution, caps, its supervisors)
+            self.vehicle[0].retune(self.law)
         self._configure_monitor()
         self._ramp_in = self.applied_nm is not None
         self.events["retune"] += 1
@@ -723,6 +725,11 @@ class VehicleStage:
         self.short = [False] * n
         for i, core in enumerate(self.cores):
             core.vehicle = (self, i)
+
+    def retune(self, law) -> None:
+        """A core's law was retuned (a live update, every core's alike): the stage takes its limit and model."""
+        self.controller.retune(law)
+        self.torque_max_nm = self.controller.torque_max_nm
 
     def observe_torques(self, stamp_ns: int, torques_nm) -> None:
         """Every joint's T_N of the wheel_speed sample at ``stamp_ns`` (NaN: a joint missing)."""

@@ -270,6 +270,7 @@ class VehicleController:
         self.rules = [DemandRule(hysteresis) for _ in range(n)]
         t_max = self.laws[0].limits.torque_max_nm
         self.torque_max_nm = t_max
+        self._radius_from_law = not wheel_radius_m
         self.wheel_radius_m = wheel_radius_m or self.laws[0].model.wheel_radius_m
         detect = st.fast_cut is not None or st.coordinator is not None
         sup = st.supervisor
@@ -291,6 +292,20 @@ class VehicleController:
         self.reports = [0] * n
         self._steady = [0.0] * n
         self._held = [0.0] * n
+
+    def retune(self, law) -> None:
+        """The laws were retuned (a live update: ``law`` is one of them, all alike): take the torque limit and
+        the model from it again, as a controller built on them now has them; every state is kept."""
+        t_max = law.limits.torque_max_nm
+        self.torque_max_nm = t_max
+        if self._radius_from_law:
+            self.wheel_radius_m = law.model.wheel_radius_m
+        for sup in self.supervisors or ():
+            sup.model, sup.torque_max_nm = law.model, t_max
+        for cut in self.cuts or ():
+            cut.torque_max_nm = t_max
+        if self.coordinator is not None:
+            self.coordinator.torque_max_nm = t_max
 
     def step(self, omegas_rad_s, v_m_s: float, torques_nm, demand_nm, s_d: float, dt_s: float,
              accel_m_s2: float = 0.0) -> list[float]:

@@ -100,3 +100,40 @@ def test_vehicle_control_is_refused_where_it_cannot_run(extra, words):
               "vehicle.control": "coordinated+lead_margin", **extra}
     assert any(words in r for r in P.validate(values)), P.validate(values)
     assert not any(words in r for r in P.validate({**values, "vehicle.control": "plain"}))
+
+
+def test_a_live_update_of_the_limit_and_the_model_reaches_the_vehicle_stage():
+    """A live update (every core's, as the node applies it) of limits.torque_max_nm and model.wheel_radius_m:
+    the vehicle stage's redistribution, demand windows, coordinator, fast cuts and its supervisors take the
+    new limit and radius, as a stage built on the updated cores has them; its state is kept. Before, they
+    kept the limit and model of the start (a raised limit was never redistributed, a lowered one
+    redistributed beyond what the laws may give)."""
+    cores, stage = node_cores("coordinated+lead_margin")
+    sc = replace(F.SCENARIOS["dry_full"], duration_s=0.05)
+    plant = FourAxleLocomotive(sc.plant)
+    plant.reset(sc.v0_m_s, sc.s0)
+    changes = {"limits.torque_max_nm": 40_000.0, "model.wheel_radius_m": 0.6}
+    for k in range(50):
+        if k == 20:
+            assert not any(core.update(changes) for core in cores)
+        meas = plant.measure()
+        t_ns, d = k * 1_000_000, sc.demand_n(meas.t_s) * sc.plant.wheel_radius_m / AXLES
+        for core in cores:
+            core.offer(VEHICLE_VELOCITY, Sample(t_ns, meas.velocity_m_s))
+            core.offer(DESIRED_SLIP, Sample(t_ns, sc.s_d, 0.0))
+        stage.observe_demands([d] * AXLES)
+        for core in cores:
+            core.offer(TRACTION_DEMAND, Sample(t_ns, d))
+        stage.observe_torques(t_ns, meas.torque_nm)
+        outs = [core.offer(WHEEL_SPEED, Sample(t_ns, meas.wheel_speed_rad_s[i], meas.torque_nm[i]))
+                for i, core in enumerate(cores)]
+        plant.step([out[-1].command_nm for out in outs], sc.control_period_s)
+    _, fresh = node_cores("coordinated+lead_margin", **changes)
+    got, want = stage.controller, fresh.controller
+    assert stage.torque_max_nm == fresh.torque_max_nm == got.torque_max_nm == want.torque_max_nm == 40_000.0
+    assert got.wheel_radius_m == want.wheel_radius_m == 0.6
+    assert got.coordinator.torque_max_nm == want.coordinator.torque_max_nm
+    assert [c.torque_max_nm for c in got.cuts] == [c.torque_max_nm for c in want.cuts]
+    assert [(s.model, s.torque_max_nm) for s in got.supervisors] == [(s.model, s.torque_max_nm)
+                                                                      for s in want.supervisors]
+    assert got.x1_m > 0.4  # the state was kept (the odometer ran on through the update)
