@@ -178,6 +178,7 @@ class ControllerCore:
         if not reasons:
             self.values.update(changes)
             self.limits = P.build_settings(self.values)[2]
+            self._configure_monitor()  # the samples of the next step are judged by the new rules (plausibility)
             self._retune_pending = True
         return reasons
 

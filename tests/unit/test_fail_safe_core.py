@@ -215,6 +215,18 @@ def test_a_live_update_of_the_model_and_the_limit_reaches_the_supervisor(s_d_mod
         assert sup.landing_stop(s, rate, omega, torque, 1.0) == fresh.landing_stop(s, rate, omega, torque, 1.0)
 
 
+def test_a_tightened_plausibility_limit_judges_the_next_steps_samples():
+    """plausibility.velocity_max_m_s lowered below the velocity the gateway sends: the next step's samples
+    are judged by the new limit (rejected: the step is held and ramps), not acted on. Before, the monitor
+    took the new limits only at the retune inside that step, after its samples were accepted."""
+    core = core_for("theorem3")
+    steps(core, 1, 20)
+    assert not core.update({"plausibility.velocity_max_m_s": 5.0})
+    out = steps(core, 21, 4)  # the step of each sample is completed by the next one's velocity
+    assert len(out) == 3 and {o.status for o in out} == {"invalid_input"}
+    assert core.monitor.rejected[VEHICLE_VELOCITY] == {"implausible": 4}
+
+
 def test_an_absurd_acceleration_is_rejected_and_the_law_restarts_only_if_it_gets_through():
     """Theorem 6 and an acceleration of 1e300: through the core it is implausible (rejected, the
     command ramps); handed to the law directly the law restarts its state instead of raising."""
