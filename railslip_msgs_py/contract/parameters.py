@@ -29,7 +29,9 @@ defaults), so an overlay alone is a complete file for ``--params-file``.
 from __future__ import annotations
 
 import math
+import os
 import re
+import threading
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable
@@ -210,6 +212,11 @@ def _sections(path: Path) -> dict[str, dict[str, Any]]:
     return sections
 
 
+# thread id -> the files read_params_files read in that thread while a caller records them (the sweep's
+# parse-once cache stamps every file a result came from; a plain dict, as sweep._TASK_READ)
+READ_FILES: dict[int, list[str]] = {}
+
+
 def read_params_files(*paths: str | Path, node: str, namespace: str = "/",
                       base_dir: str | Path | None = None, _seen: frozenset = frozenset()) -> dict[str, Any]:
     """The values the files give the node ``node`` in ``namespace`` (flat names), as rcl merges
@@ -218,8 +225,11 @@ def read_params_files(*paths: str | Path, node: str, namespace: str = "/",
     the node is an error (a typo in the key would otherwise leave every value at its default)."""
     fqn = fully_qualified_name(node, namespace)
     entries: dict[str, dict[str, Any]] = {}
+    recording = READ_FILES.get(threading.get_ident()) if READ_FILES else None
     for path in paths:
         path = Path(path)
+        if recording is not None:
+            recording.append(os.path.abspath(path))
         matched = False
         for key, values in _sections(path).items():
             try:

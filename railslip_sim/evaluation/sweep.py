@@ -256,26 +256,43 @@ _READ: dict = {}
 _TASK_READ: dict[int, dict] = {}
 
 
+def _stamp(path: str) -> tuple[int, int]:
+    st = os.stat(path)
+    return st.st_mtime_ns, st.st_size
+
+
 def _read_once(load, path: str):
-    """``load(path)``, parsed once per worker process while neither the file nor any file in the config
-    folder (where ``base_params_file`` names are looked up) changed: a sweep's cases share their files,
-    and parsing them again per case cost a third of a compiled run. The result is shared: callers
+    """``load(path)``, parsed once per worker process while none of the files it read changed (the file and
+    the ``base_params_file`` chain it names, wherever they are: each stamped): a sweep's cases share their
+    files, and parsing them again per case cost a third of a compiled run. The result is shared: callers
     copy what they change. Within one task of :func:`run_sweep_cases` the files are stamped once, at
     its first case (the stamps cost 0.35 ms a case: a third of a case's Python in a lock-step task)."""
-    from railslip_control.paths import config_dir
+    from railslip_msgs_py.contract.parameters import READ_FILES
 
-    memo = _TASK_READ.get(threading.get_ident())
+    ident = threading.get_ident()
+    memo = _TASK_READ.get(ident)
     if memo is not None and (load, path) in memo:
         return memo[(load, path)]
-    st = os.stat(path)
-    with os.scandir(config_dir()) as entries:  # os.scandir: a third of what pathlib's glob + stat cost per case
-        folder = max((e.stat().st_mtime_ns for e in entries if e.name.endswith(".yaml") and e.is_file()), default=0)
-    key = (load.__module__, load.__name__, str(path), st.st_mtime_ns, st.st_size, folder)
-    if key not in _READ:
-        _READ[key] = load(path)
+    key = (load.__module__, load.__name__, os.path.abspath(path))
+    held = _READ.get(key)
+    try:
+        fresh = held is not None and all(_stamp(f) == stamp for f, stamp in held[0])
+    except OSError:  # a file of the chain is gone: read again (and say why, as load says it)
+        fresh = False
+    if not fresh:
+        outer = READ_FILES.get(ident)
+        READ_FILES[ident] = files = []
+        try:
+            value = load(path)
+        finally:
+            if outer is None:
+                del READ_FILES[ident]
+            else:
+                READ_FILES[ident] = outer + files
+        held = _READ[key] = (tuple((f, _stamp(f)) for f in dict.fromkeys([os.path.abspath(path), *files])), value)
     if memo is not None:
-        memo[(load, path)] = _READ[key]
-    return _READ[key]
+        memo[(load, path)] = held[1]
+    return held[1]
 
 
 def run_sweep_case(case: SweepCase) -> dict[str, Any]:

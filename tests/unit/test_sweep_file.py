@@ -158,7 +158,7 @@ def test_building_a_scenario_checking_only_the_swept_values_gives_the_full_check
 
 
 def test_a_task_stamps_its_case_files_once_and_a_later_task_sees_a_change(tmp_path, monkeypatch):
-    """run_sweep_cases stamps the case files (and the config folder) at its first case, not at every
+    """run_sweep_cases stamps the case files (and the base files they name) at its first case, not at every
     case; the next task stamps them again, so a file changed between tasks is read again."""
     import os
 
@@ -168,15 +168,57 @@ def test_a_task_stamps_its_case_files_once_and_a_later_task_sees_a_change(tmp_pa
     scenario.write_text((CONFIG / "ep07_sec3.yaml").read_text())
     sweep = load_sweep(write(tmp_path, {"scenario": str(scenario), "laws": ["theorem3"],
                                         "grid": {"gains.k": [200.0, 300.0, 400.0, 500.0]}}))
-    scans = []
-    real = os.scandir
-    monkeypatch.setattr(S.os, "scandir", lambda path: scans.append(path) or real(path))
+    stamped = []
+    real = S._stamp
+    monkeypatch.setattr(S, "_stamp", lambda path: stamped.append(path) or real(path))
     first = S.run_sweep_cases(sweep.cases)
-    assert all(err == "" for _, err in first) and len(scans) == 2  # the controller and the scenario file, once
+    assert all(err == "" for _, err in first)
+    # the controller file, the scenario file and its base (ep07_plant.yaml), each once in the task
+    assert str(scenario) in stamped and str(CONFIG / "ep07_plant.yaml") in stamped
+    assert len(stamped) == len(set(stamped)) and len(stamped) <= 4
     assert [v["simulated_s"] for v, _ in first] == [5.0] * 4
     text = scenario.read_text().replace("duration_s: 5.0", "duration_s: 0.6", 1)
     assert text != scenario.read_text()
     scenario.write_text(text)
     os.utime(scenario, ns=(scenario.stat().st_mtime_ns + 10**9,) * 2)
+    count = len(stamped)
     again = S.run_sweep_cases(sweep.cases)
-    assert len(scans) == 4 and [v["simulated_s"] for v, _ in again] == [0.6] * 4
+    assert len(stamped) > count and [v["simulated_s"] for v, _ in again] == [0.6] * 4
+
+
+@pytest.mark.parametrize("where", ["beside the sweep", "in a config subfolder"])
+def test_a_changed_base_file_is_read_again_wherever_it_lies(tmp_path, where):
+    """The parse-once cache of a worker process (a long-lived Dask worker runs sweep after sweep) is stamped
+    with every file a result came from: a controller file's base_params_file changed between two sweeps is
+    read again, wherever it lies. Before, the stamps were the file itself and the config folder's top-level
+    .yaml files, so a base given by absolute path (here beside the sweep), or one in a config subfolder
+    (config/four_axle/controller.yaml is the base of controller_fast_drive.yaml), was served stale."""
+    import os
+    import shutil
+
+    from railslip_control.runtime.parameters import load_params_file
+    from railslip_sim.evaluation import sweep as S
+
+    if where == "beside the sweep":
+        base = tmp_path / "base.yaml"
+        base_name = str(base)
+    else:
+        if not os.access(S.config_dir(), os.W_OK):
+            pytest.skip("the config folder is not writable here")
+        sub = S.config_dir() / f"_test_base_{os.getpid()}"
+        sub.mkdir()
+        base, base_name = sub / "base.yaml", f"{sub.name}/base.yaml"
+    try:
+        base.write_text(yaml.safe_dump({"/**": {"ros__parameters": {"base_params_file": "ep07_theorem3.yaml",
+                                                                     "gains": {"k": 400.0}}}}))
+        overlay = tmp_path / "overlay.yaml"
+        overlay.write_text(yaml.safe_dump({"/**": {"ros__parameters": {"base_params_file": base_name,
+                                                                        "gains.beta": 900.0}}}))
+        assert S._read_once(load_params_file, str(overlay))["gains.k"] == 400.0
+        base.write_text(base.read_text().replace("k: 400.0", "k: 250.0", 1))
+        os.utime(base, ns=(base.stat().st_mtime_ns + 10**9,) * 2)
+        values = S._read_once(load_params_file, str(overlay))
+        assert values["gains.k"] == 250.0 and values["gains.beta"] == 900.0
+    finally:
+        if where != "beside the sweep":
+            shutil.rmtree(base.parent)
