@@ -478,7 +478,7 @@ class _Stop(Exception):
 def main(args: list[str] | None = None) -> int:
     # rclpy's own handlers would shut the context down before we can send the last 0 N m:
     # install ours, which only end the spin; the context goes down after the last command.
-    node_main.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    node_main.init(ros_args_only="controller", args=args, signal_handler_options=SignalHandlerOptions.NO)
     stop = Future()
 
     def on_signal(signum, frame) -> None:

@@ -484,7 +484,7 @@ class CanGatewayNode(Node):
 
 
 def main(args: list[str] | None = None) -> int:
-    node_main.init(args=args)
+    node_main.init(ros_args_only="can_gateway", args=args)
     return run_node(GP.CAN_GATEWAY_NODE, CanGatewayNode, close=CanGatewayNode.close)
 
 

@@ -2,31 +2,83 @@
 """The body of a railslip executable's ``main``: make the node, run it, leave cleanly.
 
 One place for what every node does on the way out: Ctrl-C / an external shutdown end it quietly
-(exit 0), a ``SystemExit`` from the node (bad parameters) prints ``<name>: <reason>`` on stderr and
-exits 2, and the node is closed (``close``), destroyed and the context shut down in every case.
-The caller starts rclpy with :func:`init` (its arguments, e.g. signal handling, differ between nodes).
+(exit 0, also when the shutdown interrupts a call on the node's entities), a ``SystemExit`` from the
+node (bad parameters) prints ``<name>: <reason>`` on stderr and exits 2, and the node is closed
+(``close``), destroyed and the context shut down in every case. The caller starts rclpy with
+:func:`init` (its arguments, e.g. signal handling, differ between nodes).
 """
 
 from __future__ import annotations
 
+import re
 import sys
-from typing import Callable, TypeVar
+from pathlib import Path
+from typing import Callable, NoReturn, TypeVar
 
 import rclpy
+from rclpy._rclpy_pybind11 import RCLError
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 
 N = TypeVar("N", bound=Node)
 
 
-def init(**kwargs) -> None:
+def init(*, ros_args_only: str | None = None, **kwargs) -> None:
     """``rclpy.init(**kwargs)`` with railslip's Fast DDS defaults set first
     (:func:`railslip_msgs_py.ros.qos.use_shipped_dds_profile`: the participant reads them when it
-    is created). Every railslip process that starts rclpy does it here."""
+    is created). Every railslip process that starts rclpy does it here.
+
+    Bad command lines end the process with one line on stderr and exit code 2, not rcl's traceback:
+    a ``--params-file`` that cannot be read, ROS arguments rcl refuses and, for an executable that
+    takes only ROS arguments (``ros_args_only``: its name), any argument outside ``--ros-args``."""
     from railslip_msgs_py.ros.qos import use_shipped_dds_profile
 
+    argv = list(sys.argv if kwargs.get("args") is None else kwargs["args"])
+    problem = command_line_problem(argv, ros_args_only is not None)
+    if problem:
+        _refuse(ros_args_only or Path(argv[0] if argv else "railslip").name, problem)
     use_shipped_dds_profile()
-    rclpy.init(**kwargs)
+    try:
+        rclpy.init(**kwargs)
+    except RCLError as exc:
+        _refuse(ros_args_only or Path(argv[0] if argv else "railslip").name,
+                f"invalid ROS arguments: {_rcl_reason(exc)}")
+
+
+def command_line_problem(argv: list[str], ros_args_only: bool) -> str | None:
+    """Why ``argv`` (``argv[0]`` the program) cannot start a node, or None: an unreadable
+    ``--params-file`` inside ``--ros-args``; with ``ros_args_only``, an argument outside ``--ros-args``."""
+    own, in_ros, expect_file = [], False, False
+    for arg in argv[1:]:
+        if expect_file:
+            try:
+                with open(arg, "rb"):
+                    pass
+            except OSError as exc:
+                return f"cannot read parameter file {arg}: {exc.strerror or exc}"
+            expect_file = False
+        elif arg == "--ros-args":
+            in_ros = True
+        elif in_ros and arg == "--":
+            in_ros = False
+        elif in_ros:
+            expect_file = arg == "--params-file"
+        else:
+            own.append(arg)
+    if ros_args_only and own:
+        return (f"unrecognized arguments: {' '.join(own)} (this executable takes only ROS arguments, "
+                "after --ros-args: --params-file FILE, -p NAME:=VALUE, -r __ns:=/NS)")
+    return None
+
+
+def _rcl_reason(exc: Exception) -> str:
+    """rcl's message without its source locations (``, at /project/src/...c:271``)."""
+    return re.sub(r",? at /\S+:\d+", "", str(exc)).strip()
+
+
+def _refuse(name: str, reason: str) -> NoReturn:
+    print(f"{name}: error: {reason}", file=sys.stderr)
+    raise SystemExit(2)
 
 
 def run_node(name: str, make_node: Callable[[], N], spin: Callable[[N], object] = rclpy.spin,
@@ -38,6 +90,12 @@ def run_node(name: str, make_node: Callable[[], N], spin: Callable[[N], object] 
         spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except RCLError:
+        # rclpy's signal handler shuts the context down at once; a call under way on the node's
+        # entities (a node waiting for its subscribers counts them) then fails with "context is
+        # invalid": that is the signal's shutdown, not an error
+        if rclpy.ok():
+            raise
     except SystemExit as exc:
         print(f"{name}: {exc}", file=sys.stderr)
         return 2

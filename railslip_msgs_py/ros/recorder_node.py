@@ -161,7 +161,7 @@ def main(args: list[str] | None = None) -> int:
     """Record until SIGINT/SIGTERM, then drain: take every message the DDS readers already hold
     (a publisher's acknowledged messages may still wait in the reader's history) before the
     bag is closed, so that what was delivered before the signal is in the bag."""
-    node_main.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    node_main.init(ros_args_only="recorder", args=args, signal_handler_options=SignalHandlerOptions.NO)
     stop = []
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda number, frame: stop.append(number))

@@ -155,7 +155,7 @@ def _interrupt(signum, frame):
 
 def main(args: list[str] | None = None) -> int:
     # SIGINT/SIGTERM as KeyboardInterrupt with the context still up, so that the last 0 N m goes out
-    node_main.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    node_main.init(ros_args_only="ros2_control_adapter", args=args, signal_handler_options=SignalHandlerOptions.NO)
     signal.signal(signal.SIGINT, _interrupt)
     signal.signal(signal.SIGTERM, _interrupt)
     return run_node(R.ADAPTER_NODE, Ros2ControlAdapter, close=_leave_with_zero)

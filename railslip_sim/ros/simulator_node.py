@@ -434,7 +434,7 @@ class SimulatorNode(Node):
 
 
 def main(args: list[str] | None = None) -> int:
-    node_main.init(args=args)
+    node_main.init(ros_args_only="simulator", args=args)
     return run_node("railslip_simulator", SimulatorNode, spin=_run)
 
 

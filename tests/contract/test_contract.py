@@ -130,7 +130,7 @@ def test_every_process_starts_rclpy_through_node_main_init():
               for path in sorted((REPO / package).rglob("*.py"))
               for i, line in enumerate(path.read_text().splitlines())
               if re.search(r"\brclpy\.init\(", line) and not line.lstrip().startswith(("#", '"""', "``"))]
-    assert starts == [("railslip_msgs_py/ros/node_main.py", 29)], starts
+    assert [path for path, _line in starts] == ["railslip_msgs_py/ros/node_main.py"], starts
 
 
 def test_no_rclpy_outside_the_ros_rooms():
