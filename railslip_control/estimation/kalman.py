@@ -165,10 +165,16 @@ class AxleEstimator:
     def __init__(self, model: NominalModel, settings: EstimatorSettings, limits: Limits) -> None:
         self.model, self.settings, self.limits = model, settings, limits
         self.passthrough = settings.type == PASS_THROUGH
-        self.force_prior_n = model.n0 * max(abs(model.mu0(s)) for s in (0.02, 0.05, 0.1, 0.2, 0.3))
         self.resets = 0
         self.rejected = 0
         self.reset()
+
+    @property
+    def force_prior_n(self) -> float:
+        """The std of the adhesion force's prior at a (re)start: the model's largest force [N]. From the model
+        in force (a live update assigns a new one and keeps the state), not the one the stage was built with."""
+        model = self.model
+        return model.n0 * max(abs(model.mu0(s)) for s in (0.02, 0.05, 0.1, 0.2, 0.3))
 
     def reset(self) -> None:
         self.running = False

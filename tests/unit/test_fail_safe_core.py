@@ -215,6 +215,20 @@ def test_a_live_update_of_the_model_and_the_limit_reaches_the_supervisor(s_d_mod
         assert sup.landing_stop(s, rate, omega, torque, 1.0) == fresh.landing_stop(s, rate, omega, torque, 1.0)
 
 
+@pytest.mark.parametrize("estimator", ["kalman", "kalman_oscillator"])
+def test_a_live_update_of_the_model_reaches_the_estimators_prior(estimator):
+    """A live update of the model keeps the Kalman stage's state and gives it the new model; the prior of
+    the adhesion force it restarts with (the model's largest force, N_0 max mu_0) must be the new model's
+    too, as a node started with it has. It was computed once, from the model the stage was built with."""
+    core = core_for("theorem3", **{"estimator.type": estimator})
+    steps(core, 1, 20)
+    assert not core.update({"model.mass_kg": 30_000.0, "model.adhesion.mu_max": 0.3})
+    steps(core, 21, 1)
+    fresh = P.make_estimator(core.values)
+    assert core.estimator.model == fresh.model
+    assert core.estimator.force_prior_n == fresh.force_prior_n != P.make_estimator(P.defaults()).force_prior_n
+
+
 def test_a_tightened_plausibility_limit_judges_the_next_steps_samples():
     """plausibility.velocity_max_m_s lowered below the velocity the gateway sends: the next step's samples
     are judged by the new limit (rejected: the step is held and ramps), not acted on. Before, the monitor
