@@ -3,7 +3,7 @@
 shortened): every registered law, the lowest omega sign(v) over every RK4 sub-step, the lowest
 slip above the handover speed and the stopping extension against the ideal brake.
 
-    PYTHONPATH=. .venv/bin/python tests/bench/bench_braking_safety.py [--laws a,b] [--scenarios x.yaml,y.yaml]
+    .venv/bin/python tests/bench/bench_braking_safety.py [--laws a,b] [--scenarios x.yaml,y.yaml]
 
 Readable loop (the sub-step watch wraps the plant): a few seconds of CPU per law and scenario.
 """
@@ -17,7 +17,7 @@ import time
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
-sys.path[:0] = [str(HERE.parent)]
+sys.path[:0] = [str(HERE.parents[1]), str(HERE.parent)]  # the repo (railslip_*) and tests/ (claims, cases)
 
 from claims.test_braking_safety import BRAKING, run_braking  # noqa: E402
 

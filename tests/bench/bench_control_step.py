@@ -17,6 +17,7 @@ at a 50 us sampling period.
 
 from __future__ import annotations
 
+import argparse
 import statistics
 import sys
 import time
@@ -96,6 +97,7 @@ def estimator_lockstep(values: dict) -> tuple[float, float]:
 
 
 def main() -> None:
+    argparse.ArgumentParser(description=__doc__.splitlines()[0]).parse_args()  # no options; --help says what it does
     print(f"control step, median over {ROUNDS} closed-loop runs of 5 000 steps; each law on its own loop, "
           f"stepped in lockstep with the PI on its own loop")
     print(f"{'law':<28}{'law [us]':>10}{'PI [us]':>10}{'x PI':>8}{'tracking':>10}{'saturated':>11}{'other':>7}")

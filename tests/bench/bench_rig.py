@@ -9,8 +9,8 @@ paper's 20 kHz dSpace rate.
 
 from __future__ import annotations
 
+import argparse
 import os
-import random
 import re
 import subprocess
 import sys
@@ -24,6 +24,7 @@ REPO = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(REPO))
 
 from railslip_control.runtime.parameters import load_params_file, make_law  # noqa: E402
+from railslip_sim.ros.dds_experiment import default_domain_id  # noqa: E402
 from railslip_sim.scenarios.loader import load_scenario  # noqa: E402
 from railslip_sim.scenarios.runner import run_closed_loop  # noqa: E402
 
@@ -38,8 +39,9 @@ def offline(law: str = "theorem3") -> float:
     return cfg.scenario.duration_s / (time.perf_counter() - t0)
 
 
-def over_dds(duration_s: float = 0.25) -> float:
-    env = dict(os.environ, ROS_DOMAIN_ID=str(random.randint(20, 99)), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
+def over_dds(duration_s: float = 0.25, domain_id: int | None = None) -> float:
+    domain_id = default_domain_id() if domain_id is None else domain_id
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
                PYTHONPATH=str(REPO))
     with tempfile.TemporaryDirectory() as tmp:
         doc = yaml.safe_load((CONFIG / "rig_lab_stand.yaml").read_text())
@@ -61,10 +63,14 @@ def over_dds(duration_s: float = 0.25) -> float:
 
 
 def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--domain-id", type=int, default=None,
+                    help="ROS domain of the DDS run (default: ROS_DOMAIN_ID, else a random one in 20..99)")
+    args = ap.parse_args()
     sim_rate = offline()
     print(f"offline, Theorem 3 + rig (RK4 at 10 us): {sim_rate:.3f} simulated s per wall s "
           f"= {sim_rate * RATE_HZ:.0f} control steps/s ({sim_rate:.3f} x the paper's 20 kHz)")
-    steps = over_dds()
+    steps = over_dds(domain_id=args.domain_id)
     print(f"over DDS, lockstep, controller + simulator nodes: {steps:.0f} steps/s "
           f"= {steps / RATE_HZ:.4f} simulated s per wall s ({steps / RATE_HZ:.4f} x 20 kHz)")
 

@@ -153,6 +153,13 @@ def _experiments() -> None:
 
 
 def main() -> int:
+    if len(sys.argv) < 3 or sys.argv[1] not in ("controller", "simulator"):  # before the probes go in
+        usage = "usage: realtime_trace.py {controller,simulator} OUT.npz --ros-args ...  (the node's own arguments)"
+        if len(sys.argv) > 1 and sys.argv[1] in ("-h", "--help"):
+            print(f"{usage}\n\n{__doc__.strip()}")
+            return 0
+        print(f"error: {usage}", file=sys.stderr)
+        return 2
     import numpy as np
 
     _experiments()
