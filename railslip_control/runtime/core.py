@@ -175,6 +175,14 @@ class ControllerCore:
     def update(self, changes: dict[str, Any]) -> list[str]:
         """Validate a parameter update; apply it from the next step on, or change nothing."""
         reasons = P.validate_update(self.values, changes)
+        if self.demand_topic != (bool(changes.get("demand.enabled", self.values["demand.enabled"]))
+                                 and self.values["demand.source"] == "topic"):
+            # the traction_demand input (the node's subscription, the monitor's optional input) is set up
+            # from demand.enabled at configure: switched while running, the law would be limited by the
+            # demand.torque_nm parameter instead of the topic's demand, or held when a topic it no longer
+            # uses goes stale
+            reasons.append("demand.enabled is fixed while running with demand.source topic (set it before "
+                           "configure)")
         if not reasons:
             self.values.update(changes)
             self.limits = P.build_settings(self.values)[2]

@@ -148,3 +148,18 @@ def test_a_joints_first_command_for_a_sample_is_its_answer():
     merge_answers(answers, {"axle_2": 62_500.0, "axle_3": 62_500.0})
     merge_answers(answers, {"axle_4": 62_500.0, "axle_1": 0.0})
     assert answers == {"axle_1": -80_000.0, "axle_2": 62_500.0, "axle_3": 62_500.0, "axle_4": 62_500.0}
+
+
+@pytest.mark.parametrize("enabled", [False, True])
+def test_demand_enabled_cannot_be_switched_while_running_with_the_topic_demand(enabled):
+    """demand.source topic: the traction_demand input is set up from demand.enabled at configure (the node's
+    subscription, the monitor's optional input), so a live switch is refused. Before, switching it on made
+    the law obey the demand.torque_nm parameter (0 N m: the 80 kN m command ramped down although the topic
+    asked for 30 kN m), switching it off left the steps held whenever the topic it no longer used went
+    stale. With demand.source parameter it may be switched."""
+    core = ControllerCore({**P.defaults(), "start_enabled": True, "demand.source": "topic", "demand.enabled": enabled})
+    reasons = core.update({"demand.enabled": not enabled})
+    assert reasons and "demand.enabled" in reasons[0] and core.values["demand.enabled"] is enabled
+    assert not core.update({"demand.enabled": enabled, "demand.torque_nm": 1000.0})  # unchanged: accepted
+    plain = ControllerCore({**P.defaults(), "start_enabled": True, "demand.enabled": enabled})
+    assert not plain.update({"demand.enabled": not enabled})
