@@ -429,6 +429,8 @@ class ControllerNode(LifecycleNode):
         if reasons:
             return SetParametersResult(successful=False, reason="; ".join(reasons))
         self.values.update(changes)
+        if "state_publish_every" in changes:  # the node's own (read per step): accepted, so in force from now
+            self._state_every = int(changes["state_publish_every"])
         return SetParametersResult(successful=True)
 
     def publish_diagnostics(self) -> None:
