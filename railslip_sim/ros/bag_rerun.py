@@ -25,7 +25,8 @@ def rerun(path: str | Path, values: dict, out: str | Path | None = None) -> dict
     The inputs are the separate topics (wheel_speed, vehicle_velocity, motor_current, and
     vehicle_acceleration, desired_slip where recorded) and/or drive_state (each offered as the node
     offers it), plus traction_demand when ``demand.source`` is ``topic``; a bag without them is a
-    BagError naming what it lacks.
+    BagError naming what it lacks. With ``torque_input: joint_effort`` T_N is wheel_speed's effort
+    and motor_current is not an input, as in the node.
 
     The new bag holds the recorded sensor messages byte for byte (the recorded CDR, topic name,
     type and log time, copied, not decoded and re-serialised), plus the new torque_command and
@@ -56,7 +57,9 @@ def rerun(path: str | Path, values: dict, out: str | Path | None = None) -> dict
             samples.append((C.stamp_ns(decoded), short in (N.WHEEL_SPEED, N.DRIVE_STATE), short, decoded, msg))
             sensor_types[short], sensor_names[short] = msg.type, msg.topic
     one_topic_each(path, (c.topic for c in reader.channels.values()), (N.TORQUE_COMMAND, *inputs))
-    separate = (N.WHEEL_SPEED, N.VEHICLE_VELOCITY, N.MOTOR_CURRENT)
+    # torque_input joint_effort: T_N is wheel_speed's effort and motor_current is not an input, as in the node
+    from_effort = values.get("torque_input") == "joint_effort"
+    separate = (N.WHEEL_SPEED, N.VEHICLE_VELOCITY) + (() if from_effort else (N.MOTOR_CURRENT,))
     missing = [] if N.DRIVE_STATE in sensor_types else [t for t in separate if t not in sensor_types]
     if demand_topic and N.TRACTION_DEMAND not in sensor_types:
         missing.append(f"{N.TRACTION_DEMAND} (demand.source: topic)")
@@ -66,7 +69,8 @@ def rerun(path: str | Path, values: dict, out: str | Path | None = None) -> dict
                        f"or {N.DRIVE_STATE}); it has: {have}")
     core = ControllerCore({**values, "start_enabled": True})
     drive_decoder = C.DriveStateDecoder()
-    decoders = {N.WHEEL_SPEED: lambda m: C.wheel_speed_from_msg(m, axle),
+    wheel = C.wheel_speed_effort_from_msg if from_effort else C.wheel_speed_from_msg
+    decoders = {N.WHEEL_SPEED: lambda m: wheel(m, axle),
                 N.VEHICLE_VELOCITY: C.vehicle_velocity_from_msg, N.MOTOR_CURRENT: C.motor_current_from_msg,
                 N.VEHICLE_ACCELERATION: C.vehicle_acceleration_from_msg, N.DESIRED_SLIP: C.desired_slip_from_msg,
                 N.DRIVE_STATE: drive_decoder, N.TRACTION_DEMAND: lambda m: C.traction_demand_from_msg(m, axle)}

@@ -13,6 +13,7 @@ import pytest
 pytest.importorskip("rclpy")
 
 from rclpy.serialization import deserialize_message, serialize_message  # noqa: E402
+from geometry_msgs.msg import Vector3Stamped  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import Float64  # noqa: E402
 
@@ -217,3 +218,45 @@ def test_a_fleet_row_decoded_message_by_message_is_the_axle_asked_for(tmp_path):
     assert alone.torque_total_variation_nm > 1e4
     for m in METRICS:
         assert row[m] == getattr(alone, m) or (row[m] != row[m] and getattr(alone, m) != getattr(alone, m)), m
+
+
+@pytest.mark.parametrize("with_current", [False, True])
+def test_a_joint_effort_controller_is_re_run_with_the_effort_as_the_node_takes_it(recorded, tmp_path, with_current):
+    """torque_input joint_effort: the node takes T_N from wheel_speed's effort and needs no motor_current.
+    The re-run does the same, and gives the commands of the recording's law (here the effort is the T_N the
+    law got). Before, it decoded the wheel speed without its effort (T_N = 0 for the law: other commands,
+    silently, when the bag also had a motor_current) or refused a bag without motor_current."""
+    bag, values = recorded
+    torque_of = current_map(values).torque_nm
+    torques = {}
+    for msg in BagReader(bag):
+        if msg.topic == "/motor_current":
+            m = deserialize_message(msg.data, Vector3Stamped)
+            torques[C.stamp_ns(m)] = torque_of(m.vector.y, m.vector.x)  # (i_q, i_d): y, x
+
+    def effort(topic, i, typ, data):
+        if topic != "/wheel_speed":
+            return typ, data
+        js = deserialize_message(data, JointState)
+        js.effort = [torques[C.stamp_ns(js)]]
+        return typ, serialize_message(js)
+
+    joint = rewrite(bag, tmp_path / "joint", effort)
+    if not with_current:
+        joint = drop(joint, tmp_path / "no_current", "/motor_current")
+    result = bag_rerun.rerun(joint, {**values, "torque_input": "joint_effort"})
+    assert result["compared"] == len(result["recorded"]) > 300
+    assert result["max_difference_nm"] <= 1e-6, result["max_difference_nm"]
+
+
+def drop(src, dst, topic):
+    writer, seen = BagWriter(dst), set()
+    for msg in BagReader(src):
+        if msg.topic == topic:
+            continue
+        if msg.topic not in seen:
+            seen.add(msg.topic)
+            writer.add_topic(msg.topic, msg.type, [])
+        writer.write(msg.topic, msg.log_time_ns, msg.data, msg.log_time_ns)
+    writer.close()
+    return dst
