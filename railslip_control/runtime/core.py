@@ -370,6 +370,13 @@ class ControllerCore:
         if desired is not None:  # fresh: a step with a stale one (required or not) was held before it got here
             s_d, s_d_rate = desired.value, desired.extra
         accel = latest.get(VEHICLE_ACCELERATION)
+        if accel is not None and VEHICLE_ACCELERATION not in self.required and (
+                VEHICLE_ACCELERATION in self.monitor.bad or t_ns - accel.stamp_ns > self.monitor.stale_after_ns
+                or accel.stamp_ns - t_ns > self.monitor.future_tolerance_ns):
+            # not the law's input (a required one that is stale or rejected holds the step), but the Kalman
+            # stage fuses it when estimator.accel_noise_m_s2 > 0: only a fresh, accepted reading, not the
+            # last good one of a stream that stopped or went bad
+            accel = None
         omega, v, accel_m_s2 = self.estimator.step(trigger.value, latest[VEHICLE_VELOCITY].value,
                                                    accel.value if accel else math.nan, torque_nm, dt_s)
         return {"omega_rad_s": omega, "v_m_s": v, "torque_nm": torque_nm, "omega_measured_rad_s": trigger.value,

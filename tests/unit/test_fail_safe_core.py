@@ -229,6 +229,34 @@ def test_a_live_update_of_the_model_reaches_the_estimators_prior(estimator):
     assert core.estimator.force_prior_n == fresh.force_prior_n != P.make_estimator(P.defaults()).force_prior_n
 
 
+@pytest.mark.parametrize("then", ["stops", "non_finite", "implausible"])
+def test_an_acceleration_the_law_does_not_need_is_fused_only_while_fresh_and_accepted(then):
+    """Theorem 3 does not need dv/dt, but the Kalman stage fuses it (estimator.accel_noise_m_s2 > 0). When
+    the acceleration stream stops, or its samples are rejected, the stage must not go on fusing the last good
+    reading (here +0.3 m/s^2 for 300 ms after the vehicle began to brake at -0.5): it gets the reading while
+    it is fresh (stale_after_s) and accepted, then none, as a replay of the stage with those readings
+    shows. Before, the last good reading was fused for ever."""
+    core = core_for("theorem3", **{"estimator.type": "kalman", "estimator.accel_noise_m_s2": 0.02})
+    replay, torque = P.make_estimator(core.values), P.current_map(core.values).torque_nm(760.0, 0.0)
+    bad = {"stops": None, "non_finite": math.nan, "implausible": 1e9}[then]
+    for k in range(1, 600):
+        t = k * MS
+        v, omega = 10.0 + 0.3e-3 * k, 17.6 * (1.0 + 0.3e-4 * k)
+        core.offer(VEHICLE_VELOCITY, Sample(t, v))
+        core.offer(MOTOR_CURRENT, Sample(t, 760.0, 0.0))
+        if k < 300:
+            core.offer(VEHICLE_ACCELERATION, Sample(t, 0.3))
+        elif bad is not None:
+            core.offer(VEHICLE_ACCELERATION, Sample(t, bad))
+        assert core.offer(WHEEL_SPEED, Sample(t, omega))
+        # the reading in force: the last good one while it is fresh (20 ms), unless a rejected one followed
+        fused = 0.3 if k < 300 or (bad is None and k < 320) else math.nan
+        replay.step(omega, v, fused, torque, 1e-3)
+    est = core.estimator
+    assert (est.v_m_s, est.accel_m_s2, est.adhesion_force_n) == (replay.v_m_s, replay.accel_m_s2,
+                                                                  replay.adhesion_force_n)
+
+
 def test_a_tightened_plausibility_limit_judges_the_next_steps_samples():
     """plausibility.velocity_max_m_s lowered below the velocity the gateway sends: the next step's samples
     are judged by the new limit (rejected: the step is held and ramps), not acted on. Before, the monitor
