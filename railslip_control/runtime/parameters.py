@@ -409,6 +409,10 @@ def hard_limit_reasons(v: dict[str, Any]) -> list[str]:
                        f"one drive's current); got {v['torque_input']!r}")
     if len(joints) > 1 and v["input_topics"] == "drive_state":
         reasons.append(f"joints has {len(joints)} axles: input_topics must be separate (drive_state carries one axle)")
+    elif v["input_topics"] == "drive_state" and v["torque_input"] == "joint_effort":
+        # drive_state carries the currents, no motor torque: the law would get T_N = 0 N m in every step
+        reasons.append("input_topics drive_state needs torque_input motor_current (drive_state carries the motor "
+                       "currents, not the torque joint_effort reads from wheel_speed's effort)")
     if v["vehicle.control"] != "plain":
         offsets = tuple(v["vehicle.axle_offsets_m"])
         if len(joints) < 2:

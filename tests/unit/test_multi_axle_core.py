@@ -163,3 +163,15 @@ def test_demand_enabled_cannot_be_switched_while_running_with_the_topic_demand(e
     assert not core.update({"demand.enabled": enabled, "demand.torque_nm": 1000.0})  # unchanged: accepted
     plain = ControllerCore({**P.defaults(), "start_enabled": True, "demand.enabled": enabled})
     assert not plain.update({"demand.enabled": not enabled})
+
+
+def test_drive_state_with_joint_effort_is_refused_instead_of_a_zero_motor_torque():
+    """drive_state carries the motor currents but no motor torque, and torque_input joint_effort takes T_N
+    from wheel_speed's effort: together the law got T_N = 0 N m in every step (the drive_state's trigger
+    has no effort), silently. The parameter set is refused, naming both."""
+    values = {**P.defaults(), "start_enabled": True, "input_topics": "drive_state", "torque_input": "joint_effort"}
+    reasons = P.validate(values)
+    assert reasons and "drive_state" in reasons[0] and "joint_effort" in reasons[0]
+    with pytest.raises(ValueError, match="drive_state"):
+        ControllerCore(values)
+    assert not P.validate({**values, "torque_input": "motor_current"})
