@@ -279,6 +279,8 @@ def evaluate_main(argv: list[str] | None = None) -> int:
     engine.add_argument("--scheduler", default=None, help="many bags: address of a running Dask scheduler")
     engine.add_argument("--workers", type=int, default=None, help="many bags: local cluster size (default: cores)")
     args = parser.parse_args(argv)
+    if args.workers is not None and args.workers < 1:
+        parser.error(f"--workers must be >= 1, got {args.workers}")
     from railslip_sim.evaluation.fleet import is_bag
 
     if len(args.bags) > 1 or not is_bag(args.bags[0]):
@@ -310,16 +312,20 @@ def evaluate_main(argv: list[str] | None = None) -> int:
 
 def _evaluate_fleet_main(args) -> int:
     from railslip_sim.evaluation import fleet
-    from railslip_sim.evaluation.engine import progress_bar
+    from railslip_sim.evaluation.engine import EngineError, progress_bar
 
     try:
         bags = fleet.find_bags(args.bags)
     except ValueError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    rows = fleet.evaluate_fleet(bags, args.wheel_radius, args.axle, scheduler=args.scheduler, workers=args.workers,
-                                progress=progress_bar(f"evaluate {len(bags)} bags",
-                                                      lambda o: not o.ok or o.value["status"] != "ok"))
+    try:
+        rows = fleet.evaluate_fleet(bags, args.wheel_radius, args.axle, scheduler=args.scheduler, workers=args.workers,
+                                    progress=progress_bar(f"evaluate {len(bags)} bags",
+                                                          lambda o: not o.ok or o.value["status"] != "ok"))
+    except EngineError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
     table = fleet.markdown(rows)
     print(table)
     failed = sum(r["status"] != "ok" for r in rows)

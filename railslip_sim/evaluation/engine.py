@@ -40,24 +40,36 @@ class TaskOutcome:
         return not self.error
 
 
+class EngineError(ValueError):
+    """No client to run on: the scheduler's address is malformed or nothing answers there, or a local
+    cluster of fewer than one worker was asked for. The commands print it as one line (exit 2)."""
+
+
+CONNECT_TIMEOUT_S = 30.0  # how long a client tries to reach a given scheduler
+
+
 @contextmanager
 def dask_client(scheduler: str | None = None, workers: int | None = None) -> Iterator[Any]:
     """A ``distributed.Client``: on the cluster at ``scheduler`` if given, else on a local cluster
-    of ``workers`` processes (default: one per core) that is shut down on leaving."""
+    of ``workers`` processes (default: one per core) that is shut down on leaving. Raises
+    :class:`EngineError` when there is none to be had (before any task is submitted)."""
     from distributed import Client, LocalCluster
 
     if scheduler:
         if workers is not None:
             raise ValueError("workers is the size of a local cluster; an existing cluster has its own")
-        client = Client(scheduler, timeout="30s")
+        try:
+            client = Client(scheduler, timeout=f"{CONNECT_TIMEOUT_S:g}s")
+        except (OSError, ValueError, TypeError) as exc:  # refused, timed out (OSError), malformed address
+            raise EngineError(f"no Dask scheduler at {scheduler}: {exc}") from exc
         try:
             yield client
         finally:
             client.close()
         return
-    n = workers or os.cpu_count() or 1
+    n = (os.cpu_count() or 1) if workers is None else workers
     if n < 1:
-        raise ValueError(f"workers must be >= 1, got {n}")
+        raise EngineError(f"workers must be >= 1, got {n}")
     import dask
 
     # no dashboard, so nothing reads the workers' statistical profiler: off, it no longer samples the running

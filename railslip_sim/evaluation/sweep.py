@@ -554,6 +554,8 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if args.batch is not None and args.batch < 1:
         parser.error(f"--batch must be >= 1, got {args.batch}")
+    if args.workers is not None and args.workers < 1:
+        parser.error(f"--workers must be >= 1, got {args.workers}")
     try:
         sweep = load_sweep(args.sweep_file)
     except SweepError as exc:
@@ -578,14 +580,18 @@ def main(argv: list[str] | None = None) -> int:
         print(",".join(row))
         print(",".join(_cell(v) for v in row.values()))
         return 0 if outcome.ok else 1
-    from railslip_sim.evaluation.engine import progress_bar
+    from railslip_sim.evaluation.engine import EngineError, progress_bar
 
     out = args.out or Path("runs") / f"sweep_{sweep.name}"
     out.mkdir(parents=True, exist_ok=True)
     where = f"scheduler {args.scheduler}" if args.scheduler else \
         f"local Dask cluster of {args.workers or __import__('os').cpu_count()} worker processes"
     started = time.perf_counter()
-    outcomes = run_sweep(sweep, args.scheduler, args.workers, progress_bar(f"sweep {sweep.name}"), args.batch)
+    try:
+        outcomes = run_sweep(sweep, args.scheduler, args.workers, progress_bar(f"sweep {sweep.name}"), args.batch)
+    except EngineError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
     wall = time.perf_counter() - started
     rows = result_rows(sweep, outcomes)
     write_csv(rows, out / "results.csv")
