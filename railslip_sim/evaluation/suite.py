@@ -110,9 +110,10 @@ def run_configured(law: str, values: dict, cfg, scenario_name: str, started: flo
     """One run of the controller parameters ``values`` on the loaded scenario ``cfg``, judged as
     the suite judges (the sweep runs its cases through here too)."""
     from railslip_control.runtime.parameters import make_estimator, make_law, make_supervisor
-    from railslip_sim.scenarios.runner import run_closed_loop
+    from railslip_sim.scenarios.runner import check_offline_values, run_closed_loop
 
     started = time.perf_counter() if started is None else started
+    check_offline_values(values)
     ctrl = make_law(values)
     plant = cfg.make_plant()
     traces = run_closed_loop(plant, ctrl, cfg.scenario, estimator=make_estimator(values),

@@ -236,6 +236,9 @@ def configure(case: SweepCase):
     reasons = validate(values, known_valid=base_values.keys() - ctrl.keys())
     if reasons:
         raise ValueError("; ".join(reasons))
+    from railslip_sim.scenarios.runner import check_offline_values
+
+    check_offline_values(values)  # a swept demand.torque_nm would give every row the law alone
     base = _read_once(load_scenario, case.scenario_file)
     held = _VALID_BASE.get(id(base))
     if held is None or held[0] is not base:  # every value of the base (file and defaults) checked once

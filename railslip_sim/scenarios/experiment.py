@@ -23,7 +23,7 @@ from railslip_control.paths import config_dir
 from railslip_control.runtime.parameters import load_params_file, make_estimator, make_law, make_supervisor
 from railslip_sim.evaluation.metrics import run_metrics
 from railslip_sim.scenarios.loader import load_scenario
-from railslip_sim.scenarios.runner import loop_path, run_closed_loop
+from railslip_sim.scenarios.runner import check_offline_values, loop_path, run_closed_loop
 
 
 def run_files(scenario_path: Path, controller_paths: list[Path], progress=None, say=None):
@@ -35,6 +35,7 @@ def run_files(scenario_path: Path, controller_paths: list[Path], progress=None, 
         raise ValueError(
             f"control_period_s differs: {values['control_period_s']} s in the controller file(s), "
             f"{cfg.scenario.control_period_s} s in {scenario_path}")
+    check_offline_values(values)
     law = make_law(values)
     plant = cfg.make_plant()
     estimator, supervisor = make_estimator(values), make_supervisor(values)

@@ -69,6 +69,16 @@ class Scenario:
             raise ValueError("Scenario.duration_s and control_period_s must be > 0")
 
 
+def check_offline_values(values) -> None:
+    """ValueError for controller values the single-axle offline runner would not run as the node does: the
+    driver's demand (``demand.enabled``) is the controller core's window on the law (and the four-axle
+    runner's demand rule); this loop runs the law alone, so such a run, a suite row or a sweep of
+    ``demand.torque_nm`` would be the law's without the demand, silently."""
+    if values.get("demand.enabled"):
+        raise ValueError("demand.enabled is true: the single-axle offline runner does not apply the driver's demand "
+                         "(the controller node does, and the four-axle runner); its run would be the law alone")
+
+
 TRACE_FIELDS = (
     "t_s", "slip", "s_d", "velocity_m_s", "wheel_speed_rad_s", "torque_command_nm", "torque_nm",
     "t_nd_nm", "filter_state_nm", "adhesion_force_n", "available_force_n", "normal_force_n",

@@ -222,3 +222,28 @@ def test_a_changed_base_file_is_read_again_wherever_it_lies(tmp_path, where):
     finally:
         if where != "beside the sweep":
             shutil.rmtree(base.parent)
+
+
+def test_a_demand_the_offline_runner_would_not_apply_fails_the_case_and_the_run(tmp_path):
+    """The single-axle offline runner runs the law alone; the driver's demand (demand.enabled) is the
+    controller node's window on it. A sweep of demand.torque_nm gave every row the same figures (the law's,
+    the demand never applied) and an offline run or suite row of such a controller file the law's run,
+    silently; now the case fails naming demand.enabled, and so do the offline experiment and the suite."""
+    from railslip_sim.evaluation.suite import run_configured
+    from railslip_sim.scenarios.experiment import run_files
+    from railslip_sim.scenarios.loader import load_scenario
+
+    sweep = load_sweep(write(tmp_path, {"laws": ["theorem3"], "set": {"demand.enabled": True},
+                                        "grid": {"demand.torque_nm": [10_000.0, 40_000.0]}}))
+    for case in sweep.cases:
+        with pytest.raises(ValueError, match="demand.enabled"):
+            configure(case)
+    controller = tmp_path / "demand.yaml"
+    controller.write_text(yaml.safe_dump({"/**": {"ros__parameters": {
+        "base_params_file": "ep07_theorem3.yaml", "demand": {"enabled": True, "torque_nm": 10_000.0}}}}))
+    with pytest.raises(ValueError, match="demand.enabled"):
+        run_files(CONFIG / "ep07_sec3.yaml", [controller])
+    from railslip_control.runtime.parameters import load_params_file
+
+    with pytest.raises(ValueError, match="demand.enabled"):
+        run_configured("theorem3", load_params_file(controller), load_scenario(CONFIG / "ep07_sec3.yaml"), "sec3")
