@@ -119,6 +119,13 @@ def run_four_axle(scenario: FourAxleScenario, values: dict | None = None, hyster
     back at s_d, then the axle's law again (its filters restarted). The lowest peak slip any
     controller of this drive (lag, T_max) reaches from the same state at the edge."""
     values = values if values is not None else controller_values(config_dir() / scenario.controller_config)
+    # the per-joint cores of the node run these stages; this runner hands the laws the readings and s_d itself,
+    # so values asking for them would be run without them, silently
+    unmodelled = [f"{name} {values[name]!r}" for name, plain in (
+        ("estimator.type", "none"), ("supervisor.enabled", False), ("s_d_mode", "fixed")) if values[name] != plain]
+    if unmodelled:
+        raise ValueError(f"run_four_axle runs the laws without the estimation stage, the per-joint supervisor and "
+                         f"the peak seeker (the vehicle-level control is `vehicle`): {', '.join(unmodelled)}")
     plant = FourAxleLocomotive(scenario.plant)
     plant.reset(scenario.v0_m_s, scenario.s0)
     laws = [P.make_law(values) for _ in range(AXLES)]

@@ -437,3 +437,16 @@ def test_braking_into_the_wet_patch_turns_the_leading_wheel_backwards_without_th
     assert np.min(1.0 + margin["slip"]) > 0.5
     assert np.all(np.max(np.abs(margin["slip"]), axis=0) < F.LOST_SLIP)
     assert np.min(1.0 + shipped["slip"]) > 0.4
+
+
+
+@pytest.mark.parametrize("extra", [{"estimator.type": "kalman"}, {"supervisor.enabled": True},
+                                   {"s_d_mode": "peak_seeking"}])
+def test_the_four_axle_runner_refuses_the_stages_it_does_not_run(extra):
+    """run_four_axle hands each law the readings and s_d itself: a controller file asking for the Kalman
+    stage, the per-joint re-adhesion supervisor or the peak seeker (which the node's cores run) was run
+    without them, silently; it is refused, naming the value."""
+    sc = replace(F.SCENARIOS["dry_full"], duration_s=0.01)
+    with pytest.raises(ValueError, match=next(iter(extra))):
+        F.run_four_axle(sc, {**F.controller_values(), **extra})
+    assert F.run_four_axle(sc, F.controller_values())[0]["t_s"].size == 10
