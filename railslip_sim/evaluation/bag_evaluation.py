@@ -42,6 +42,7 @@ from railslip_msgs_py.bag.mcap_bag import BagError, BagReader, decoder
 from railslip_msgs_py.contract import names as N
 from railslip_sim.evaluation.metrics import run_metrics
 from railslip_sim.evaluation.trace_assembly import TraceAssembler
+from railslip_sim.cli import file_errors_as_one_line
 
 SENSOR_TOPICS = (N.WHEEL_SPEED, N.VEHICLE_VELOCITY, N.MOTOR_CURRENT, N.VEHICLE_ACCELERATION, N.DESIRED_SLIP)
 
@@ -267,6 +268,7 @@ def traces_per_message(path: str | Path, wheel_radius_m: float = 0.625,
 
 
 # -- command lines ------------------------------------------------------------------------------
+@file_errors_as_one_line
 def evaluate_main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description="Metrics and plots of a recorded railslip run; of many "
                                                  "(several bags, or a folder of bags) as one table, on Dask.")

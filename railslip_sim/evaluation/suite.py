@@ -39,6 +39,7 @@ from railslip_control.laws import registry
 from railslip_control.paths import config_dir
 from railslip_sim.evaluation.metrics import judged_metrics
 from railslip_sim.plants.ep07_bogie import ideal_stopping_distance  # noqa: F401  (the EP07 one, for callers)
+from railslip_sim.cli import file_errors_as_one_line
 
 STABLE_BAND = 0.02
 LOST_SLIP = 0.5
@@ -241,6 +242,24 @@ def plot(results: list[CaseResult], path: Path) -> None:
     plt.close(fig)
 
 
+def _law_file_problem(law: str, path: Path, load) -> str | None:
+    if not path.is_file():
+        return f"no law {law!r} in the suite: {path} does not exist (laws: {', '.join(LAWS)})"
+    try:
+        load(path)
+    except (OSError, ValueError) as exc:
+        return f"{path}: {exc}"
+    return None
+
+
+def law_file_problems(laws) -> list[str]:
+    """Why a law of ``laws`` cannot run in the suite (its ``config/ep07_<law>.yaml`` missing or not
+    loading); empty when every one can."""
+    from railslip_control.runtime.parameters import load_params_file
+
+    return [p for p in (_law_file_problem(law, config_dir() / f"ep07_{law}.yaml", load_params_file) for law in laws) if p]
+
+
 def list_cases(laws=LAWS) -> int:
     """Print ``scenario <stem> <path>`` and ``law <name> <path>`` for every file the suite would
     use, each loaded (a file that does not load is an error, exit code 2)."""
@@ -257,16 +276,17 @@ def list_cases(laws=LAWS) -> int:
                 problems.append(str(exc))
     for law in laws:
         path = config_dir() / f"ep07_{law}.yaml"
-        try:
-            load_params_file(path)
+        problem = _law_file_problem(law, path, load_params_file)
+        if problem:
+            problems.append(problem)
+        else:
             print(f"law {law} {path}")
-        except (OSError, ValueError) as exc:
-            problems.append(f"{path}: {exc}")
     for problem in problems:
         print(f"error: {problem}", file=sys.stderr)
     return 2 if problems else 0
 
 
+@file_errors_as_one_line
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description="Every law on every scenario, side by side.")
     parser.add_argument("--out", type=Path, default=Path("runs") / "suite")
@@ -277,8 +297,16 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--list", action="store_true",
                         help="load every scenario and law file, print them and exit (runs nothing)")
     args = parser.parse_args(argv)
+    if args.jobs < 1:
+        parser.error(f"--jobs must be >= 1, got {args.jobs}")
     if args.list:
         return list_cases(tuple(args.laws))
+    problems = law_file_problems(tuple(args.laws))  # before the runs: a typo costs no minutes
+    if problems:
+        for problem in problems:
+            print(f"error: {problem}", file=sys.stderr)
+        return 2
+    args.out.mkdir(parents=True, exist_ok=True)  # likewise an --out that cannot be made
 
     def progress(i, n, r):
         sys.stderr.write(f"[{i:3d}/{n}] {r.scenario:<22} {r.law:<14} {r.verdict:<12} {r.wall_s:5.1f} s\n")

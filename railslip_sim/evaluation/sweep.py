@@ -63,6 +63,7 @@ import numpy as np
 
 from railslip_control.paths import config_dir
 from railslip_msgs_py.contract.parameters import read_yaml
+from railslip_sim.cli import file_errors_as_one_line
 
 METRICS = ("rms_slip_error", "max_slip_error", "adhesion_utilisation", "torque_total_variation_nm",
            "stopping_extension")
@@ -541,6 +542,7 @@ def run_sweep(sweep: Sweep, scheduler: str | None = None, workers: int | None = 
     return outcomes
 
 
+@file_errors_as_one_line
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description="A grid and/or Monte-Carlo sweep of scenario and gain "
                                                  "parameters x laws, on Dask.")

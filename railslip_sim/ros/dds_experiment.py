@@ -32,6 +32,7 @@ from railslip_sim.evaluation.metrics import run_metrics
 from railslip_sim.evaluation.trace_assembly import TraceAssembler
 from railslip_sim.scenarios.experiment import _progress_bar, new_run_dir, save_run
 from railslip_sim.scenarios.loader import load_scenario
+from railslip_sim.cli import file_errors_as_one_line
 
 
 def node_command(module: str, params_file: Path, *overrides: str) -> list[str]:
@@ -251,6 +252,7 @@ def stop_signals_interrupt():
             signal.signal(s, handler)
 
 
+@file_errors_as_one_line
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--scenario", type=Path, default=config_dir() / "ep07_sec3.yaml")

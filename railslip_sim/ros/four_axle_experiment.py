@@ -39,6 +39,7 @@ from railslip_control.supervision.vehicle import VEHICLE_CONTROLS
 from railslip_msgs_py.contract.names import TORQUE_COMMAND
 from railslip_sim.ros.dds_experiment import default_domain_id, isolated_env, node_command, stop, stop_signals_interrupt
 from railslip_sim.scenarios.loader import load_scenario
+from railslip_sim.cli import file_errors_as_one_line
 
 LAYOUTS = ("n_axle", "per_axle")
 VEHICLE_TOPICS = ("wheel_speed", "vehicle_velocity", "vehicle_acceleration", "desired_slip", "traction_demand",
@@ -232,6 +233,7 @@ def _wall_s(log: Path) -> float:
     return float("nan")
 
 
+@file_errors_as_one_line
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--scenario", default=str(config_dir() / "four_axle" / "dry_full.yaml"))

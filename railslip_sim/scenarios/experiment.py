@@ -24,6 +24,7 @@ from railslip_control.runtime.parameters import load_params_file, make_estimator
 from railslip_sim.evaluation.metrics import run_metrics
 from railslip_sim.scenarios.loader import load_scenario
 from railslip_sim.scenarios.runner import check_offline_values, loop_path, run_closed_loop
+from railslip_sim.cli import file_errors_as_one_line
 
 
 def run_files(scenario_path: Path, controller_paths: list[Path], progress=None, say=None):
@@ -80,6 +81,7 @@ def _progress_bar(fraction: float) -> None:
     sys.stderr.flush()
 
 
+@file_errors_as_one_line
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--scenario", type=Path, default=config_dir() / "ep07_sec3.yaml")

@@ -32,6 +32,7 @@ import yaml
 from railslip_control.models.adhesion import AdhesionCurve59
 from railslip_control.models.tsk_adhesion import TrainingResult, TSKAdhesionModel, fit_consequents, train_tsk
 from railslip_msgs_py.bag.mcap_bag import BagError
+from railslip_sim.cli import file_errors_as_one_line
 
 
 def curve_samples(mu_max: float, s_max: float, kappa: float, s_end: float = 0.4, n: int = 81):
@@ -152,6 +153,7 @@ def plot_fit(result: TrainingResult, slip, mu, out_dir: Path) -> list[Path]:
     return paths
 
 
+@file_errors_as_one_line
 def main(argv: list[str] | None = None) -> int:
     from railslip_control.paths import config_dir
     from railslip_control.runtime.parameters import load_params_file
