@@ -6,6 +6,9 @@ dask_client's ValueError traceback, and `--workers 0` ran on one worker per core
 
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -26,21 +29,40 @@ def _bags(tmp_path: Path) -> list[str]:
     return out
 
 
-def _one_error_line(capsys, *words: str) -> None:
-    err = capsys.readouterr().err.strip().splitlines()
-    err = [line for line in err if line.strip()]
-    assert len(err) == 1 and err[0].startswith("error: "), err
+def _one_error_line(stderr: str, *words: str) -> None:
+    """The command's own output is one line; distributed may log its own warnings beside it on a
+    loaded machine ("Event loop was unresponsive ..."), never a traceback."""
+    err = [line for line in stderr.replace("\r", "\n").splitlines() if line.strip()]
+    mine = [line for line in err if line.startswith("error: ")]
+    assert len(mine) == 1 and err[-1] == mine[0], err
+    assert not any("Traceback" in line for line in err), err
     for word in words:
-        assert word in err[0], (word, err)
+        assert word in mine[0], (word, err)
+
+
+CALL = """
+import sys
+from railslip_sim.evaluation import engine
+engine.CONNECT_TIMEOUT_S = 1.0
+from railslip_sim.evaluation.{module} import {main}
+sys.exit({main}(sys.argv[1:]))
+"""
 
 
 @pytest.mark.parametrize("address", ["bogus", "tcp://127.0.0.1:1"])
-def test_a_scheduler_that_is_not_there(address, tmp_path, capsys, monkeypatch):
-    monkeypatch.setattr(engine, "CONNECT_TIMEOUT_S", 1.0)
-    assert sweep.main([str(SWEEP), "--scheduler", address, "--out", str(tmp_path / "sweep"), "--no-plots"]) == 2
-    _one_error_line(capsys, f"no Dask scheduler at {address}")
-    assert evaluate_main([*_bags(tmp_path), "--scheduler", address]) == 2
-    _one_error_line(capsys, f"no Dask scheduler at {address}")
+def test_a_scheduler_that_is_not_there(address, tmp_path):
+    """Each command in its own process, as a user runs it (distributed's loop runner, after a client
+    that failed to connect, may not start a second one in the same process on a loaded machine)."""
+    env = dict(os.environ, PYTHONPATH=str(REPO))
+    calls = {"sweep": ("sweep", "main", [str(SWEEP), "--scheduler", address, "--out", str(tmp_path / "sweep"), "--no-plots"]),
+             "evaluate": ("bag_evaluation", "evaluate_main", [*_bags(tmp_path), "--scheduler", address])}
+    procs = {name: subprocess.Popen([sys.executable, "-c", CALL.format(module=module, main=main), *args], env=env,
+                                    text=True, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+             for name, (module, main, args) in calls.items()}
+    for name, proc in procs.items():
+        _, err = proc.communicate(timeout=120)
+        assert proc.returncode == 2, (name, proc.returncode, err[-2000:])
+        _one_error_line(err, f"no Dask scheduler at {address}")
 
 
 @pytest.mark.parametrize("workers", ["0", "-1"])
