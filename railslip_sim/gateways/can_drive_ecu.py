@@ -224,11 +224,19 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--channel", default="vcan0")
     parser.add_argument("--mode", choices=("lockstep", "realtime"), default="realtime")
     args = parser.parse_args(argv)
+    if args.axles < 1:
+        parser.error(f"--axles must be >= 1, got {args.axles}")
     try:
         cfg = load_scenario(args.scenario)
-        bus = can.Bus(interface=args.interface, channel=args.channel)
-    except (ValueError, OSError, can.CanError) as exc:
+    except (ValueError, OSError) as exc:
         print(f"error: {exc}", file=sys.stderr)
+        return 2
+    try:
+        bus = can.Bus(interface=args.interface, channel=args.channel)
+    except (ValueError, OSError, can.CanError, ImportError) as exc:
+        hint = (f" (is {args.channel} up? for tests: modprobe vcan && ip link add dev {args.channel} type vcan && "
+                f"ip link set {args.channel} up)") if args.interface == "socketcan" else ""
+        print(f"error: cannot open CAN interface {args.interface!r} channel {args.channel!r}: {exc}{hint}", file=sys.stderr)
         return 2
     try:
         ecu = DriveEcu(cfg, bus, args.axles, mode=args.mode)

@@ -229,6 +229,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--domain-id", type=int, default=None)
     parser.add_argument("--compare-dds", action="store_true", help="also run the DDS-only lockstep loop")
     args = parser.parse_args(argv)
+    if args.axles < 1:
+        parser.error(f"--axles must be >= 1, got {args.axles}")
     with tempfile.TemporaryDirectory() as tmp:
         try:
             traces, metrics, stats = run_can(args.scenario, args.controller, Path(tmp) / "can", args.axles,

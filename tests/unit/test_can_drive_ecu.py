@@ -52,3 +52,22 @@ def test_dbc_quantised_plant_measures_within_half_a_quantum():
     # the current is quantised at 2e-4 A; through the EP07 motor map (52.7 N m/A) that is 0.0053 N m
     assert abs(a.torque_nm - b.torque_nm) <= 0.5 * 2e-4 * 12.0 * 79.0 / 18.0 + 1e-9
     assert b.accel_m_s2 != a.accel_m_s2 and b.torque_nm != a.torque_nm  # quantised, not passed through
+
+
+def test_the_command_line_names_the_bus_it_cannot_open_and_refuses_zero_axles(capsys):
+    """`can_drive_sim --interface socketcan --channel can9` on a machine without that channel: one
+    line naming the interface and channel (before: only "[Errno 97] Address family not supported by
+    protocol"). `--axles 0` (and closed_loop_can's) is refused by the parser (before: closed_loop_can
+    started its nodes and failed on the gateway's 'BYTE_ARRAY' parameter type)."""
+    import pytest
+
+    from railslip_sim.gateways import can_drive_ecu
+    from railslip_sim.ros import can_experiment
+
+    assert can_drive_ecu.main(["--interface", "socketcan", "--channel", "nosuchcan9"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("error: cannot open CAN interface 'socketcan' channel 'nosuchcan9': "), err
+    for main in (can_drive_ecu.main, can_experiment.main):
+        with pytest.raises(SystemExit) as stop:
+            main(["--axles", "0"])
+        assert stop.value.code == 2 and "--axles must be >= 1, got 0" in capsys.readouterr().err
