@@ -27,6 +27,19 @@ from dataclasses import dataclass
 from typing import Any
 
 
+def process_pool(workers: int):
+    """A local process pool (``concurrent.futures``) whose workers start from the forkserver, a fresh
+    single-threaded process, not as forks of this one. A fork copies every lock of the parent in the
+    state it was in; one that another thread held (rclpy's executor, a Dask client, numba's or the
+    logging module's) is held for ever in the child, which then deadlocks on it. Python 3.12 warns
+    of it ("use of fork() may lead to deadlocks"), and 3.14 makes forkserver the default. The suite
+    and ``tune`` run their cases in such a pool."""
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    return ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("forkserver"))
+
+
 @dataclass(frozen=True)
 class TaskOutcome:
     """What became of one item: its return value, or why there is none."""

@@ -29,7 +29,7 @@ import json
 import math
 import sys
 import time
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures import as_completed
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
@@ -37,6 +37,7 @@ import numpy as np
 
 from railslip_control.laws import registry
 from railslip_control.paths import config_dir
+from railslip_sim.evaluation.engine import process_pool
 from railslip_sim.evaluation.metrics import judged_metrics
 from railslip_sim.plants.ep07_bogie import ideal_stopping_distance  # noqa: F401  (the EP07 one, for callers)
 from railslip_sim.cli import file_errors_as_one_line
@@ -189,7 +190,7 @@ def run_suite(laws=LAWS, scenario_paths=None, jobs: int = 2, progress=None) -> l
     scenario_paths = scenario_paths or scenarios()
     cases = [(law, path) for path in scenario_paths for law in laws]
     results = []
-    with ProcessPoolExecutor(max_workers=jobs) as pool:
+    with process_pool(jobs) as pool:
         futures = {pool.submit(run_case, law, path): (law, path) for law, path in cases}
         for i, future in enumerate(as_completed(futures), 1):
             results.append(future.result())

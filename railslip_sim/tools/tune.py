@@ -37,6 +37,7 @@ import numpy as np
 import yaml
 
 from railslip_control.paths import config_dir
+from railslip_sim.evaluation.engine import process_pool
 
 
 @dataclass(frozen=True)
@@ -241,7 +242,7 @@ def main(argv: list[str] | None = None) -> int:
     fixed = {k: v[0] for k, v in parse_grid(args.set).items()}
     grid = parse_grid(args.grid)
     started = time.perf_counter()
-    with ProcessPoolExecutor(max_workers=args.jobs) as pool:
+    with process_pool(args.jobs) as pool:
         targets = TARGETS if not args.scenarios else tuple(
             t for t in TARGETS if t == TARGETS[0] or Path(t.scenario).stem in args.scenarios)
         tuner = Tuner(args.law, pool, fixed, str(args.base) if args.base else None, targets)
