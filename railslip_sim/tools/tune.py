@@ -75,13 +75,14 @@ def evaluate(law: str, overrides: dict[str, Any], scenario: str, base_file: str 
     from railslip_sim.evaluation.metrics import run_metrics
     from railslip_sim.evaluation.suite import LOST_SLIP
     from railslip_sim.scenarios.loader import build_scenario, load_scenario
-    from railslip_sim.scenarios.runner import run_closed_loop
+    from railslip_sim.scenarios.runner import check_offline_values, run_closed_loop
 
     values = load_params_file(base_file or config_dir() / f"ep07_{law}.yaml")
     values.update(overrides)
     reasons = validate(values)
     if reasons:
         raise ValueError("; ".join(reasons))
+    check_offline_values(values)  # a candidate with the driver's demand would be scored as the law alone
     cfg = load_scenario(config_dir() / scenario)
     if scenario_overrides:
         cfg = build_scenario({**cfg.values, **scenario_overrides})

@@ -9,7 +9,7 @@ import pytest
 
 from railslip_control.paths import config_dir
 from railslip_control.runtime.parameters import load_params_file
-from railslip_sim.tools.tune import Target, cost, parse_grid, write_file
+from railslip_sim.tools.tune import Target, cost, evaluate, parse_grid, write_file
 
 TARGETS = (Target("clean", rms=0.001, util_min=0.99), Target("noisy", rms=0.002, sat=0.02, tv_ratio=3.0, weight=2.0))
 
@@ -72,3 +72,10 @@ def test_a_candidate_is_scored_on_the_closed_loop_the_suite_runs(law):
                           build_scenario({**cfg.values, **overrides}), "ep07_dry_to_wet")
     assert (got["rms"], got["max"], got["util"], got["tv"]) == (
         want.rms_slip_error, want.max_slip_error, want.adhesion_utilisation, want.torque_total_variation_nm)
+
+
+def test_a_candidate_with_the_drivers_demand_is_refused_not_scored_as_the_law_alone():
+    """The offline loop runs the law alone (runner.check_offline_values): a grid over demand.torque_nm
+    would give every candidate the same cost."""
+    with pytest.raises(ValueError, match="demand.enabled"):
+        evaluate("theorem3", {"demand.enabled": True, "demand.torque_nm": 20_000.0}, "ep07_sec3.yaml")
