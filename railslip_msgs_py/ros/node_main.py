@@ -34,6 +34,11 @@ def init(*, ros_args_only: str | None = None, **kwargs) -> None:
     from railslip_msgs_py.ros.qos import use_shipped_dds_profile
 
     argv = list(sys.argv if kwargs.get("args") is None else kwargs["args"])
+    if ros_args_only is not None and any(a in ("-h", "--help") for a in _own_args(argv)):
+        print(f"usage: {ros_args_only} [--ros-args [--params-file FILE] [-p NAME:=VALUE] [-r __ns:=/NS] ...]\n"
+              f"A ROS 2 node; it takes ROS arguments only. Its parameters: docs/parameters.md "
+              f"(ros2 param describe on a running node).")
+        raise SystemExit(0)
     problem = command_line_problem(argv, ros_args_only is not None)
     if problem:
         _refuse(ros_args_only or Path(argv[0] if argv else "railslip").name, problem)
@@ -45,17 +50,12 @@ def init(*, ros_args_only: str | None = None, **kwargs) -> None:
                 f"invalid ROS arguments: {_rcl_reason(exc)}")
 
 
-def command_line_problem(argv: list[str], ros_args_only: bool) -> str | None:
-    """Why ``argv`` (``argv[0]`` the program) cannot start a node, or None: an unreadable
-    ``--params-file`` inside ``--ros-args``; with ``ros_args_only``, an argument outside ``--ros-args``."""
-    own, in_ros, expect_file = [], False, False
+def _split(argv: list[str]) -> tuple[list[str], list[str]]:
+    """(the arguments outside ``--ros-args`` sections, the ``--params-file`` paths inside them)."""
+    own, files, in_ros, expect_file = [], [], False, False
     for arg in argv[1:]:
         if expect_file:
-            try:
-                with open(arg, "rb"):
-                    pass
-            except OSError as exc:
-                return f"cannot read parameter file {arg}: {exc.strerror or exc}"
+            files.append(arg)
             expect_file = False
         elif arg == "--ros-args":
             in_ros = True
@@ -65,6 +65,23 @@ def command_line_problem(argv: list[str], ros_args_only: bool) -> str | None:
             expect_file = arg == "--params-file"
         else:
             own.append(arg)
+    return own, files
+
+
+def _own_args(argv: list[str]) -> list[str]:
+    return _split(argv)[0]
+
+
+def command_line_problem(argv: list[str], ros_args_only: bool) -> str | None:
+    """Why ``argv`` (``argv[0]`` the program) cannot start a node, or None: an unreadable
+    ``--params-file`` inside ``--ros-args``; with ``ros_args_only``, an argument outside ``--ros-args``."""
+    own, files = _split(argv)
+    for path in files:
+        try:
+            with open(path, "rb"):
+                pass
+        except OSError as exc:
+            return f"cannot read parameter file {path}: {exc.strerror or exc}"
     if ros_args_only and own:
         return (f"unrecognized arguments: {' '.join(own)} (this executable takes only ROS arguments, "
                 "after --ros-args: --params-file FILE, -p NAME:=VALUE, -r __ns:=/NS)")

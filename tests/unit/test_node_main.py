@@ -122,3 +122,12 @@ def test_an_rcl_error_with_the_context_up_is_not_swallowed():
     finally:
         rclpy.try_shutdown()
     assert node.destroyed
+
+
+def test_help_gives_the_usage_and_exit_0():
+    """`ros2 run railslip controller --help`: the usage (ROS arguments only) and where the
+    parameters are, exit 0 (with the stray-argument check alone it was refused as an error)."""
+    for name, result in _run_all(["--help"]).items():
+        assert result.returncode == 0, (name, result.returncode, result.stderr[-2000:])
+        assert result.stdout.startswith(f"usage: {name} [--ros-args"), (name, result.stdout)
+        assert "docs/parameters.md" in result.stdout and "Traceback" not in result.stderr
