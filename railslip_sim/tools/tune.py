@@ -227,6 +227,29 @@ def write_file(path: Path, chosen: dict[str, Any], header: str) -> None:
     path.write_text(text)
 
 
+def setup_problem(law: str, base: Path | None, names: list[str], scenarios: list[str]) -> str | None:
+    """What makes every candidate fail, or None: the parameter file (``--base``, else
+    ``config/ep07_<law>.yaml``) missing or invalid, a ``--grid``/``--set`` name that is no
+    controller parameter, a ``--scenarios`` stem that is not in TARGETS. (A candidate's own
+    out-of-range value is scored as a lost run instead, as before.)"""
+    from railslip_control.runtime.parameters import load_params_file, validate
+
+    path = base or config_dir() / f"ep07_{law}.yaml"
+    try:
+        values = load_params_file(path)
+    except (OSError, ValueError) as exc:
+        hint = "" if base or path.exists() else f" (no config for a law {law!r}; give --base FILE)"
+        return f"{exc}{hint}"
+    unknown = [r for r in validate({**values, **{n: values.get(n, 0.0) for n in names}}) if r.startswith("unknown parameter")]
+    if unknown:
+        return "; ".join(unknown) + " (the names are the controller's ROS parameters: docs/parameters.md)"
+    stems = [Path(t.scenario).stem for t in TARGETS]
+    missing = [s for s in scenarios if s not in stems]
+    if missing:
+        return f"--scenarios {' '.join(missing)}: not among the targets ({', '.join(stems)})"
+    return None
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description="Score candidate gains on the noise scenarios; write the best.")
     parser.add_argument("--law", required=True)
@@ -239,9 +262,17 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--jobs", type=int, default=2)
     parser.add_argument("--write", type=Path, help="write the chosen values into this parameter file")
     args = parser.parse_args(argv)
+    if args.jobs < 1:
+        parser.error(f"--jobs must be >= 1, got {args.jobs}")
 
     fixed = {k: v[0] for k, v in parse_grid(args.set).items()}
     grid = parse_grid(args.grid)
+    problem = setup_problem(args.law, args.base, [*fixed, *grid], args.scenarios or [])
+    if not problem and args.write is not None and not args.write.is_file():
+        problem = f"--write {args.write}: no such parameter file (the chosen values go into an existing file's node section)"
+    if problem:  # wrong for every candidate: said once, not scored as 'lost' candidate by candidate
+        print(f"error: {problem}", file=sys.stderr)
+        return 2
     started = time.perf_counter()
     with process_pool(args.jobs) as pool:
         targets = TARGETS if not args.scenarios else tuple(

@@ -79,3 +79,32 @@ def test_a_candidate_with_the_drivers_demand_is_refused_not_scored_as_the_law_al
     would give every candidate the same cost."""
     with pytest.raises(ValueError, match="demand.enabled"):
         evaluate("theorem3", {"demand.enabled": True, "demand.torque_nm": 20_000.0}, "ep07_sec3.yaml")
+
+
+@pytest.mark.parametrize(("args", "message"), [
+    (["--law", "nosuch"], "cannot read parameter file"),
+    (["--law", "theorem3", "--base", "/nonexistent/base.yaml"], "cannot read parameter file /nonexistent/base.yaml"),
+    (["--law", "theorem3", "--grid", "gains.nosuch=1,2"], "unknown parameter 'gains.nosuch'"),
+    (["--law", "theorem3", "--set", "estimator.nosuch=1"], "unknown parameter 'estimator.nosuch'"),
+    (["--law", "theorem3", "--scenarios", "white_v_9"], "--scenarios white_v_9: not among the targets"),
+    (["--law", "theorem3", "--write", "/nonexistent/out.yaml"], "--write /nonexistent/out.yaml: no such parameter file"),
+])
+def test_a_setup_wrong_for_every_candidate_is_one_error_before_any_run(args, message, capsys, monkeypatch):
+    """Before: a missing --base or law file, a misspelt parameter name or scenario stem made every
+    candidate fail inside the pool, each scored as a lost run (cost ~1e6), and tune printed a
+    'chosen' result and exited 0 (with --write it would have written it); a --write file that does
+    not exist raised FileNotFoundError after the whole search."""
+    from railslip_sim.tools import tune
+
+    monkeypatch.setattr(tune, "process_pool", lambda jobs: pytest.fail("a run was started"))
+    assert tune.main(args) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("error: ") and message in err[0], err
+
+
+def test_tune_refuses_jobs_below_one(capsys):
+    from railslip_sim.tools import tune
+
+    with pytest.raises(SystemExit) as stop:
+        tune.main(["--law", "theorem3", "--jobs", "0"])
+    assert stop.value.code == 2 and "--jobs must be >= 1, got 0" in capsys.readouterr().err
