@@ -308,9 +308,9 @@ class ControllerNode(LifecycleNode):
 
     def _announce_desired_slip(self) -> None:
         """Tell the monitor which optional inputs (desired_slip; traction_demand with
-        ``demand.source: topic``) have a publisher, so that they are waited for from the very first
-        step (input_monitor: the optional-input rule)."""
-        announced = {t for t in self.core.monitor.optional
+        ``demand.source: topic``) and awaited ones (a fused vehicle_acceleration) have a publisher, so
+        that they are waited for from the very first step (input_monitor: the optional-input rule)."""
+        announced = {t for t in self.core.monitor.optional + self.core.monitor.awaited
                      if t in self._resolved and self.count_publishers(self._resolved[t])} if self.cores else set()
         for core in self.cores:
             core.monitor.announced = announced
@@ -371,7 +371,7 @@ class ControllerNode(LifecycleNode):
         if self.core is None:
             return
         core = self.core
-        if any(t not in core.monitor.latest for t in core.monitor.optional):
+        if any(t not in core.monitor.latest for t in core.monitor.optional + core.monitor.awaited):
             self._announce_desired_slip()
         wall, now = self.wall_ns(), self.clock_ns()
         outs = [(i, out) for i, c in enumerate(self.cores) if (out := c.tick(wall, now)) is not None]

@@ -157,6 +157,11 @@ class ControllerCore:
 
     def _configure_monitor(self) -> None:
         v, m = self.values, self.monitor
+        # dv/dt that the law does not take but the Kalman stage fuses: the reading of the trigger's stamp
+        # is waited for (lockstep: deterministic whichever topic arrives first), a bad one never holds
+        m.awaited = (VEHICLE_ACCELERATION,) if (
+            VEHICLE_ACCELERATION not in self.required and v["estimator.type"] != "none"
+            and float(v["estimator.accel_noise_m_s2"]) > 0.0) else ()
         m.stale_after_ns, m.sync_tolerance_ns = self._ns("stale_after_s"), self._ns("sync_tolerance_s")
         m.future_tolerance_ns, m.max_age_ns = self._ns("stamps.future_tolerance_s"), self._ns("stamps.max_age_s")
         m.resync_samples = int(v["stamps.resync_samples"])

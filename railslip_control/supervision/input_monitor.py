@@ -34,7 +34,11 @@ every sample is used at the trigger's own stamp in every step (lockstep: determi
 this rule the previous sample was used in 21-29 % of the steps), while one published at a lower
 rate or with other stamps is not waited for and the step takes the freshest value there is. A
 stream that is expected and does not come holds a step back until the next wheel-speed sample at
-most (in lockstep, where none comes before the answer, like a missing required input). An input is stale for a wheel-speed sample
+most (in lockstep, where none comes before the answer, like a missing required input). An input
+the law does not take but a stage fuses (``awaited``: vehicle_acceleration for a Kalman stage with
+``estimator.accel_noise_m_s2`` > 0) is waited for by the same rule, so that a step fuses the
+reading of its own stamp whichever topic arrives first; a rejected or stale one never holds a step
+(the stage then runs without it). An input is stale for a wheel-speed sample
 when it has no sample, or its newest sample is more than ``stale_after_ns`` older than the
 wheel-speed stamp, or more than ``future_tolerance_ns`` ahead of it.
 """
@@ -74,7 +78,8 @@ class InputMonitor:
         self.bad: set[str] = set()  # streams whose most recent sample was rejected
         self._chain: dict[str, tuple[int, int]] = {}  # topic -> (stamp, count) of a new time base
         self.optional: tuple[str, ...] = ()  # waited for while expected (see the module docstring)
-        self.announced: set[str] = set()  # optional inputs the node knows a publisher of
+        self.awaited: tuple[str, ...] = ()  # waited for while expected, never holding a step (the docstring)
+        self.announced: set[str] = set()  # optional and awaited inputs the node knows a publisher of
         self.last_step_ns: int | None = None  # the trigger stamp of the last step taken
 
     def reject(self, topic: str, reason: str) -> str:
@@ -145,12 +150,14 @@ class InputMonitor:
         return self.last_step_ns is None or sample.stamp_ns >= self.last_step_ns - self.sync_tolerance_ns
 
     def ready(self, trigger_ns: int) -> bool:
-        """Every required input, and every optional input that is expected, has a sample no
+        """Every required input, and every optional or awaited input that is expected, has a sample no
         earlier than trigger - sync tolerance."""
         limit = trigger_ns - self.sync_tolerance_ns
         return (all((s := self.latest.get(t)) is not None and s.stamp_ns >= limit for t in self.required)
                 and all((s := self.latest.get(t)) is not None and s.stamp_ns >= limit
-                        for t in self.optional if self.expected(t)))
+                        for t in self.optional if self.expected(t))
+                and all((s := self.latest.get(t)) is not None and s.stamp_ns >= limit
+                        for t in self.awaited if t not in self.bad and self.expected(t)))
 
     def stale(self, trigger_ns: int) -> list[str]:
         """Required inputs missing, older than stale_after or ahead of the trigger by more than the

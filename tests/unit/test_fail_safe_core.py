@@ -248,13 +248,46 @@ def test_an_acceleration_the_law_does_not_need_is_fused_only_while_fresh_and_acc
             core.offer(VEHICLE_ACCELERATION, Sample(t, 0.3))
         elif bad is not None:
             core.offer(VEHICLE_ACCELERATION, Sample(t, bad))
-        assert core.offer(WHEEL_SPEED, Sample(t, omega))
+        done = core.offer(WHEEL_SPEED, Sample(t, omega))
         # the reading in force: the last good one while it is fresh (20 ms), unless a rejected one followed
         fused = 0.3 if k < 300 or (bad is None and k < 320) else math.nan
+        if then == "stops" and k == 300:  # the fused stream followed the clock: its reading of 300 is
+            assert not done  # waited for (input_monitor, awaited), until the next wheel-speed sample
+            continue
+        if then == "stops" and k == 301:  # then step 300 is taken with the freshest values there are
+            assert [o.stamp_ns for o in done] == [300 * MS, t]
+            replay.step(17.6 * (1.0 + 0.3e-4 * 300), v, fused, torque, 1e-3)
+        else:
+            assert [o.stamp_ns for o in done] == [t]
         replay.step(omega, v, fused, torque, 1e-3)
     est = core.estimator
     assert (est.v_m_s, est.accel_m_s2, est.adhesion_force_n) == (replay.v_m_s, replay.accel_m_s2,
                                                                   replay.adhesion_force_n)
+
+
+def test_a_fused_acceleration_is_waited_for_so_the_order_of_arrival_changes_nothing():
+    """In lockstep the topics of one stamp arrive in any order. Theorem 3 does not take dv/dt, the Kalman
+    stage fuses it (estimator.accel_noise_m_s2 > 0): its reading of the trigger's stamp is waited for
+    (input_monitor, ``awaited``), so an acceleration that comes after the wheel speed gives the same
+    commands and estimates as one before it. Before, such a step fused the previous reading."""
+    def run(accel_last: bool):
+        core = core_for("theorem3", **{"estimator.type": "kalman", "estimator.accel_noise_m_s2": 0.02})
+        out = []
+        for k in range(1, 400):
+            t = k * MS
+            out += core.offer(VEHICLE_VELOCITY, Sample(t, 10.0 + 0.3e-3 * k))
+            out += core.offer(MOTOR_CURRENT, Sample(t, 760.0, 0.0))
+            accel = Sample(t, 0.3 + 0.2 * math.sin(k * 0.05))
+            if not accel_last:
+                out += core.offer(VEHICLE_ACCELERATION, accel)
+            out += core.offer(WHEEL_SPEED, Sample(t, 17.6 * (1.0 + 0.3e-4 * k)))
+            if accel_last:
+                out += core.offer(VEHICLE_ACCELERATION, accel)
+        est = core.estimator
+        return [(o.stamp_ns, o.command_nm) for o in out], (est.v_m_s, est.accel_m_s2, est.adhesion_force_n)
+
+    first, last = run(False), run(True)
+    assert len(first[0]) == 399 and first == last
 
 
 def test_a_tightened_plausibility_limit_judges_the_next_steps_samples():
