@@ -423,7 +423,14 @@ class ControllerNode(LifecycleNode):
 
     def on_set_parameters(self, params) -> SetParametersResult:
         changes = {p.name: _plain(p.value) for p in params}
-        reasons = P.validate_update(self.values, changes)
+        if "use_sim_time" in changes:  # rclpy's own parameter: its time source switches the node clock
+            if self.cores:
+                return SetParametersResult(successful=False, reason=(
+                    "use_sim_time is fixed while the node is configured: its watchdog, stamp rules and ramps "
+                    "follow the clock chosen at configure (set it at start, -p use_sim_time:=true, or clean "
+                    "up, set it and configure again)"))
+            del changes["use_sim_time"]
+        reasons = P.validate_update(self.values, changes) if changes else []
         for core in self.cores:  # the same check in each core: all take the update or none
             reasons = reasons or core.update(changes)
         if reasons:

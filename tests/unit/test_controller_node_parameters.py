@@ -39,3 +39,33 @@ def test_a_live_update_of_state_publish_every_is_in_force():
     out = subprocess.run([sys.executable, "-c", CHILD], env=env, capture_output=True, text=True, timeout=120,
                          check=True)
     assert out.stdout.split()[-4:] == ["10", "True", "False", "1"], out.stdout + out.stderr
+
+
+CHILD_SIM_TIME = """
+import rclpy
+from rclpy.parameter import Parameter
+from railslip_control.ros.controller_node import ControllerNode
+rclpy.init(args=["--ros-args", "-p", "autostart:=false", "-p", "hot_loop:=false"])
+node = ControllerNode()
+unconfigured = node.set_parameters([Parameter("use_sim_time", value=True)])[0]
+sim = node.get_parameter("use_sim_time").value and node.get_clock().ros_time_is_active
+node.trigger_configure()
+configured = node.set_parameters([Parameter("use_sim_time", value=False)])[0]
+print(unconfigured.successful, sim, node.lifecycle, configured.successful, node.get_parameter("use_sim_time").value)
+print(configured.reason)
+node.destroy_node()
+rclpy.shutdown()
+"""
+
+
+def test_use_sim_time_is_set_before_configure_and_refused_with_its_reason_after():
+    """rclpy's use_sim_time: before, the node refused it as an 'unknown parameter' in any state. Before
+    configure it is taken (the node clock follows /clock); once configured it is refused, saying why."""
+    first, last = (int(x) for x in os.environ.get("RAILSLIP_TEST_DOMAINS", "1-101").split("-"))
+    env = dict(os.environ, PYTHONPATH=str(REPO), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
+               ROS_DOMAIN_ID=str(random.randint(first, last)))
+    out = subprocess.run([sys.executable, "-c", CHILD_SIM_TIME], env=env, capture_output=True, text=True,
+                         timeout=120, check=True)
+    lines = out.stdout.strip().splitlines()
+    assert lines[-2].split() == ["True", "True", "inactive", "False", "True"], out.stdout + out.stderr
+    assert lines[-1].startswith("use_sim_time is fixed while the node is configured"), out.stdout
