@@ -212,9 +212,11 @@ def _sections(path: Path) -> dict[str, dict[str, Any]]:
     return sections
 
 
-# thread id -> the files read_params_files read in that thread while a caller records them (the sweep's
-# parse-once cache stamps every file a result came from; a plain dict, as sweep._TASK_READ)
-READ_FILES: dict[int, list[str]] = {}
+# thread id -> the files read_params_files read in that thread while a caller records them, each with its
+# (st_mtime_ns, st_size) taken before it was read (the sweep's parse-once cache stamps every file a result came
+# from: a stamp taken after the read could be an edit's, made meanwhile, and keep the value from before it for
+# ever; a plain dict, as sweep._TASK_READ)
+READ_FILES: dict[int, list[tuple[str, tuple[int, int] | None]]] = {}
 
 
 def read_params_files(*paths: str | Path, node: str, namespace: str = "/",
@@ -229,7 +231,11 @@ def read_params_files(*paths: str | Path, node: str, namespace: str = "/",
     for path in paths:
         path = Path(path)
         if recording is not None:
-            recording.append(os.path.abspath(path))
+            try:
+                st = os.stat(path)
+                recording.append((os.path.abspath(path), (st.st_mtime_ns, st.st_size)))
+            except OSError:  # reading it fails below, saying why
+                recording.append((os.path.abspath(path), None))
         matched = False
         for key, values in _sections(path).items():
             try:

@@ -287,13 +287,20 @@ def _read_once(load, path: str):
         outer = READ_FILES.get(ident)
         READ_FILES[ident] = files = []
         try:
+            try:  # before the read, as every file of the chain (READ_FILES): an edit made while it is read
+                first = _stamp(path)  # is then seen at the next call, not kept out for ever
+            except OSError:
+                first = None  # load says why
             value = load(path)
         finally:
             if outer is None:
                 del READ_FILES[ident]
             else:
                 READ_FILES[ident] = outer + files
-        held = _READ[key] = (tuple((f, _stamp(f)) for f in dict.fromkeys([os.path.abspath(path), *files])), value)
+        stamps = {key[2]: first}
+        for f, stamp in files:
+            stamps.setdefault(f, stamp)
+        held = _READ[key] = (tuple(stamps.items()), value)
     if memo is not None:
         memo[(load, path)] = held[1]
     return held[1]

@@ -168,6 +168,7 @@ def test_a_task_stamps_its_case_files_once_and_a_later_task_sees_a_change(tmp_pa
     scenario.write_text((CONFIG / "ep07_sec3.yaml").read_text())
     sweep = load_sweep(write(tmp_path, {"scenario": str(scenario), "laws": ["theorem3"],
                                         "grid": {"gains.k": [200.0, 300.0, 400.0, 500.0]}}))
+    S.run_sweep_cases(sweep.cases)  # read (each file stamped before its read), then checked by its stamps
     stamped = []
     real = S._stamp
     monkeypatch.setattr(S, "_stamp", lambda path: stamped.append(path) or real(path))
@@ -222,6 +223,35 @@ def test_a_changed_base_file_is_read_again_wherever_it_lies(tmp_path, where):
     finally:
         if where != "beside the sweep":
             shutil.rmtree(base.parent)
+
+
+@pytest.mark.parametrize("edited", ["the file", "its base"])
+def test_a_file_edited_while_the_cache_reads_it_is_read_again_at_the_next_call(tmp_path, edited):
+    """The parse-once cache stamps each file before it is read. Stamped after the read, an edit made
+    meanwhile (a user saving the file while a long sweep runs) gave the stamp of the edited file to the
+    values from before the edit, and the worker served those for ever."""
+    import os
+
+    from railslip_control.runtime.parameters import load_params_file
+    from railslip_sim.evaluation import sweep as S
+
+    base = tmp_path / "base.yaml"
+    base.write_text(yaml.safe_dump({"/**": {"ros__parameters": {"base_params_file": "ep07_theorem3.yaml",
+                                                                 "gains": {"k": 400.0}}}}))
+    overlay = tmp_path / "overlay.yaml"
+    overlay.write_text(yaml.safe_dump({"/**": {"ros__parameters": {"base_params_file": str(base),
+                                                                    "gains.beta": 900.0}}}))
+    target, old, new = (overlay, "900.0", "950.0") if edited == "the file" else (base, "400.0", "250.0")
+    name = "gains.beta" if edited == "the file" else "gains.k"
+
+    def load_while_edited(path):
+        values = load_params_file(path)
+        target.write_text(target.read_text().replace(old, new, 1))  # saved while it was being read
+        os.utime(target, ns=(target.stat().st_mtime_ns + 10**9,) * 2)
+        return values
+
+    assert S._read_once(load_while_edited, str(overlay))[name] == float(old)
+    assert S._read_once(load_while_edited, str(overlay))[name] == float(new)
 
 
 def test_a_demand_the_offline_runner_would_not_apply_fails_the_case_and_the_run(tmp_path):
