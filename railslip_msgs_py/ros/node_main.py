@@ -16,7 +16,8 @@ from pathlib import Path
 from typing import Callable, NoReturn, TypeVar
 
 import rclpy
-from rclpy._rclpy_pybind11 import RCLError
+import rclpy.logging
+from rclpy._rclpy_pybind11 import RCLError, UnknownROSArgsError
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 
@@ -43,17 +44,29 @@ def init(*, ros_args_only: str | None = None, **kwargs) -> None:
     if problem:
         _refuse(ros_args_only or Path(argv[0] if argv else "railslip").name, problem)
     use_shipped_dds_profile()
+    # rcl logs "Failed to parse global arguments" on stderr before it raises: our one line says it
+    before = rclpy.logging.get_logger_level("rcl")
+    rclpy.logging.set_logger_level("rcl", rclpy.logging.LoggingSeverity.FATAL)
+    problem = None
     try:
         rclpy.init(**kwargs)
+    except UnknownROSArgsError as exc:  # a flag inside --ros-args that rcl does not know (--param-file)
+        problem = (f"unknown ROS arguments: {_rcl_reason(exc)} (known: --params-file FILE, -p NAME:=VALUE, "
+                   "-r FROM:=TO, --log-level LEVEL, ...)")
     except RCLError as exc:
-        _refuse(ros_args_only or Path(argv[0] if argv else "railslip").name,
-                f"invalid ROS arguments: {_rcl_reason(exc)}")
+        problem = f"invalid ROS arguments: {_rcl_reason(exc)}"
+    finally:  # as it was, unless the command line set it (--log-level rcl:=LEVEL)
+        if problem or not any(a.startswith("rcl:=") for a in argv):
+            rclpy.logging.set_logger_level("rcl", before)
+    if problem:
+        _refuse(ros_args_only or Path(argv[0] if argv else "railslip").name, problem)
 
 
 def _split(argv: list[str]) -> tuple[list[str], list[str]]:
-    """(the arguments outside ``--ros-args`` sections, the ``--params-file`` paths inside them)."""
+    """(the arguments outside ``--ros-args`` sections, the ``--params-file`` paths inside them). ``argv[0]``
+    is the program, as in ``sys.argv``, unless it is an option (an ``args=`` list without one, as rcl takes it)."""
     own, files, in_ros, expect_file = [], [], False, False
-    for arg in argv[1:]:
+    for arg in argv[1:] if argv and not argv[0].startswith("-") else argv:
         if expect_file:
             files.append(arg)
             expect_file = False

@@ -338,6 +338,7 @@ def test_watchdog_ramps_torque_to_zero_when_the_simulator_dies(ros, tmp_path):
     ros.wait_for_controller()
     sim = ros.start("railslip_sim.ros.simulator_node", short_scenario(tmp_path, 30.0))
     ros.spin_until(lambda: len(ros.commands) > 500, 60.0, "500 simulated steps")
+    before_kill = time.time()
     sim.send_signal(signal.SIGKILL)
     sim.wait()
     killed, killed_wall = time.monotonic(), time.time()
@@ -355,8 +356,10 @@ def test_watchdog_ramps_torque_to_zero_when_the_simulator_dies(ros, tmp_path):
     torque_at_kill = abs(ramp[0][2])
     assert torque_at_kill > 10_000.0
     assert len(ramp) > 1, "the controller published nothing after the simulator died"
-    zero_logged = ros.log_times(ctl, "watchdog: 0 N m")
-    assert len(zero_logged) == 1, ros.log(ctl)[-3000:]  # one ramp, one end (the heartbeats are not logged)
+    # the ramp after the kill ends once (the heartbeats are not logged); a stall before the kill that
+    # ramped to 0 would have noted its own end before it
+    zero_logged = [t for t in ros.log_times(ctl, "watchdog: 0 N m") if t >= before_kill]
+    assert len(zero_logged) == 1, ros.log(ctl)[-3000:]
     magnitudes = [abs(c[2]) for c in ramp]
     seen = [(round(c[0] - killed, 3), c[1], c[2]) for c in ramp[:40]]  # (s after the kill, stamp, N m)
     assert all(b <= a for a, b in zip(magnitudes, magnitudes[1:])), seen

@@ -69,6 +69,16 @@ def test_an_argument_outside_ros_args_is_refused(tmp_path):
         _one_line(name, result, "unrecognized arguments: --param-file x.yaml", "--ros-args")
 
 
+def test_a_ros_argument_rcl_does_not_know_or_cannot_parse_is_one_line_and_exit_2():
+    """Inside --ros-args: a flag rcl does not know (rclpy's UnknownROSArgsError, a typo of --params-file)
+    and a rule it cannot parse (RCLError, after rcl's own "Failed to parse global arguments" log line,
+    which is held back). Before, the first was a traceback with exit 1 and the second two lines."""
+    for name, result in _run_all(["--ros-args", "--param-file", "x.yaml"]).items():
+        _one_line(name, result, "unknown ROS arguments", "--param-file")
+    for name, result in _run_all(["--ros-args", "-p", "bad"]).items():
+        _one_line(name, result, "invalid ROS arguments", "-p bad")
+
+
 @pytest.mark.parametrize(("argv", "only", "problem"), [
     (["p", "--ros-args", "--params-file", "{cfg}", "-p", "law:=theorem3"], True, None),
     (["p", "--ros-args", "-r", "__ns:=/bogie1", "--params-file", "{cfg}", "--", "--ros-args", "-p", "a:=1"], True, None),
@@ -77,6 +87,8 @@ def test_an_argument_outside_ros_args_is_refused(tmp_path):
     (["p", "--ros-args", "--params-file", "{cfg}", "--", "stray"], True, "unrecognized arguments: stray"),
     (["p", "--ros-args", "--params-file", "{missing}"], False, "cannot read parameter file {missing}"),
     (["p", "--ros-args", "--params-file", "{dir}"], True, "cannot read parameter file {dir}"),
+    (["--ros-args", "-p", "autostart:=false"], True, None),  # an args= list without the program, as rcl takes it
+    (["--ros-args", "--params-file", "{missing}"], True, "cannot read parameter file {missing}"),
 ])
 def test_command_line_problem(tmp_path, argv, only, problem):
     cfg = tmp_path / "c.yaml"
