@@ -133,6 +133,11 @@ def traces_from_bag(path: str | Path, wheel_radius_m: float = 0.625,
         return traces_per_message(path, wheel_radius_m, axle)
 
 
+def _no_command_for(path, axle: str, joints) -> str:
+    return (f"{path}: no torque_command for joint {axle!r} (--axle); the recorded commands are for "
+            f"{', '.join(map(str, joints)) or 'no named joint'}")
+
+
 def _joint(arrays, field: str, axle: str) -> np.ndarray:
     names = list(arrays.constants.get("name", ()))
     if axle not in names:
@@ -199,7 +204,9 @@ def traces_in_bulk(path: str | Path, wheel_radius_m: float = 0.625,
     names = list(tc.constants.get("name", ()))
     if axle in names and names.index(axle) < tc.fields["effort"].shape[1]:
         command = Stream(tc.stamp_ns, {"torque_nm": _joint(tc, "effort", axle)}, keep="first")
-    else:  # every command is for another axle (or has no effort for it): left out, as message by message
+    elif tc.stamp_ns.size:  # every command is for another axle (or has no effort for it): nothing to evaluate
+        raise BagError(_no_command_for(path, axle, names))
+    else:
         command = Stream(np.zeros(0, np.int64), {})
     desired = None
     if N.DESIRED_SLIP in arrays:
@@ -228,6 +235,7 @@ def traces_per_message(path: str | Path, wheel_radius_m: float = 0.625,
     if not has_truth and not from_drive:
         _require(contents, (N.WHEEL_SPEED, N.VEHICLE_VELOCITY), "the slip, without ground_truth or drive_state")
     wheel, velocity = {}, {}
+    commands, joints_seen = 0, set()
     for topic, _, msg in contents.messages:
         stamp = C.stamp_ns(msg)
         if topic == N.GROUND_TRUTH:
@@ -237,7 +245,9 @@ def traces_per_message(path: str | Path, wheel_radius_m: float = 0.625,
         elif topic == N.TORQUE_COMMAND:
             try:
                 a.add_torque_command(stamp, C.torque_command_from_msg(msg, axle).value)
+                commands += 1
             except C.ContractError:
+                joints_seen.update(getattr(msg, "name", ()))
                 continue  # another axle's command
         elif topic == N.DESIRED_SLIP:
             a.add_desired_slip(stamp, float(msg.vector.x))
@@ -253,6 +263,8 @@ def traces_per_message(path: str | Path, wheel_radius_m: float = 0.625,
             wheel[stamp] = float(entries["wheel_speed_rad_s"])
             if "velocity_m_s" in entries:
                 velocity[stamp] = float(entries["velocity_m_s"])
+    if not commands and joints_seen:  # commands there, none for this axle: nothing to evaluate
+        raise BagError(_no_command_for(path, axle, sorted(joints_seen)))
     if not has_truth:  # measured slip (4); forces unknown
         for stamp, omega in wheel.items():
             v = velocity.get(stamp)

@@ -260,3 +260,30 @@ def drop(src, dst, topic):
         writer.write(msg.topic, msg.log_time_ns, msg.data, msg.log_time_ns)
     writer.close()
     return dst
+
+
+def test_evaluate_with_an_axle_the_commands_do_not_name_is_an_error(tmp_path, capsys):
+    """`evaluate BAG --axle axle_9` on a bag whose commands are all for axle_1 (a typo, or the wrong
+    axle of a vehicle): an error naming the axle and the joints there, exit 2. Before: with
+    ground_truth in the bag the metrics were printed as if fine, with a torque total variation of
+    0 N m (no command was taken), exit 0."""
+    from railslip_sim.evaluation import bag_evaluation as E
+
+    cfg = load_scenario(CONFIG / "ep07_sec3.yaml")
+    values = load_params_file(CONFIG / "ep07_theorem3.yaml")
+    traces = run_closed_loop(cfg.make_plant(), make_law(values), dataclasses.replace(cfg.scenario, duration_s=0.8),
+                             estimator=make_estimator(values))
+    bag = bag_rerun.write_run_bag(traces, tmp_path / "bag", current_map(values))
+    for read in (E.traces_in_bulk, E.traces_per_message, E.traces_from_bag):
+        with pytest.raises(BagError, match="no torque_command for joint 'axle_9' .*commands are for axle_1"):
+            read(bag, axle="axle_9")
+    assert E.evaluate_main([str(bag), "--axle", "axle_9"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("error: ") and "'axle_9'" in err[0], err
+    assert run_metrics_ok(E.traces_from_bag(bag)[0])  # axle_1, the default, as before
+
+
+def run_metrics_ok(traces) -> bool:
+    from railslip_sim.evaluation.metrics import run_metrics
+
+    return run_metrics(traces).torque_total_variation_nm > 1e4
