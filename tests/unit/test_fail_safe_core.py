@@ -611,17 +611,22 @@ def test_every_live_update_the_table_accepts_is_stepped_without_an_error():
     assert ControllerCore({**base, "start_enabled": True}).update({"peak_seeking.s_min": 1.0})
 
 
+def brake_on_desired_slip(core) -> float:
+    """199 steps braking on a desired_slip of -0.1 (s_d -0.1 with every sample); the braking torque."""
+    for k in range(1, 200):
+        core.offer(DESIRED_SLIP, Sample(k * MS, -0.1, 0.0))
+        feed(core, k, omega=15.2, v=10.0, i_q=-600.0)
+    assert core.applied_nm < 0.0
+    return core.applied_nm
+
+
 def test_an_optional_desired_slip_that_stops_ramps_to_zero_instead_of_falling_back_to_the_parameter():
     """desired_slip optional: the s_d parameter stands in only while none ever came. A gateway that
     sent s_d = -0.1 (braking) and stops: once its last s_d is older than stale_after_s the step is
     held (stale_input) and the command ramps towards 0, never to the parameter's +0.1. Before, it
     fell back to +0.1 after stale_after_s (20 ms): +80 kN m of traction while braking."""
     core = core_for("theorem3", **{"s_d": 0.1})
-    for k in range(1, 200):
-        core.offer(DESIRED_SLIP, Sample(k * MS, -0.1, 0.0))
-        feed(core, k, omega=15.2, v=10.0, i_q=-600.0)
-    braking = core.applied_nm
-    assert braking < 0.0
+    braking = brake_on_desired_slip(core)
     outs = []
     for k in range(200, 400):  # no desired_slip any more
         outs += feed(core, k, omega=15.2, v=10.0, i_q=-600.0)
@@ -643,11 +648,7 @@ def test_a_desired_slip_stamped_ahead_of_the_trigger_is_never_replaced_by_the_pa
     stale_after_s (20 ms) ahead was neither stale nor used: the law tracked +0.1, from -80 kN m of braking
     to +80 kN m of traction in a few steps, unramped (status saturated), required or optional."""
     core = core_for("theorem3", **{"s_d": 0.1, "require_desired_slip": required})
-    for k in range(1, 200):
-        core.offer(DESIRED_SLIP, Sample(k * MS, -0.1, 0.0))
-        feed(core, k, omega=15.2, v=10.0, i_q=-600.0)
-    braking = core.applied_nm
-    assert braking < 0.0
+    braking = brake_on_desired_slip(core)
     outs = []
     for k in range(200, 400):
         core.offer(DESIRED_SLIP, Sample((k + lead_ms) * MS, -0.1, 0.0))
