@@ -90,10 +90,11 @@ class ParamSpec:
                 return f"{self.name} must be a number; got {item!r}"
             if not math.isfinite(item):
                 return f"{self.name} must be finite; got {item!r}"
+            unit = "" if self.unit == "-" else f" {self.unit}"  # "-": dimensionless, not a unit to print
             if self.lo is not None and (item <= self.lo if self.lo_open else item < self.lo):
-                return f"{self.name} must be {'>' if self.lo_open else '>='} {self.lo:g} {self.unit}; got {item!r}"
+                return f"{self.name} must be {'>' if self.lo_open else '>='} {self.lo:g}{unit}; got {item!r}"
             if self.hi is not None and item > self.hi:
-                return f"{self.name} must be <= {self.hi:g} {self.unit}; got {item!r}"
+                return f"{self.name} must be <= {self.hi:g}{unit}; got {item!r}"
         return None
 
 

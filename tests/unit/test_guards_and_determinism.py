@@ -133,6 +133,9 @@ def test_plant_rejects_non_finite_command():
 
 def test_parameter_validation_names_the_problem(tmp_path):
     assert validate({"gains.k": -1.0}) == ["gains.k must be > 0 1/s; got -1.0"]
+    # a dimensionless one (unit "-") without a stray "-" (was "s_d must be >= -0.5 -; got ...",
+    # and the player's "rate must be > 0 -; got 0.0")
+    assert validate({"s_d": -2.0}) == ["s_d must be >= -0.5; got -2.0"]
     assert "gains.gamma must be a list of 3 numbers" in validate({"gains.gamma": (1.0, 2.0)})[0]
     assert "law must be one of" in validate({"law": "theorem7"})[0]
     assert "v_max_m_s" in validate({"limits.v_min_m_s": 70.0})[0]  # cross-check via dataclasses
