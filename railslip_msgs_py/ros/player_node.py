@@ -24,6 +24,7 @@ from rclpy.utilities import remove_ros_args
 
 from railslip_msgs_py.bag.mcap_bag import BagError, BagReader
 from railslip_msgs_py.bag.node_parameters import PLAYER_OPTIONS, option_flag
+from railslip_msgs_py.contract.names import TOPICS
 from railslip_msgs_py.contract.parameters import validate
 from railslip_msgs_py.ros import node_main
 from railslip_msgs_py.ros.recorder_node import message_class
@@ -46,14 +47,23 @@ def play(bag: Path, rate: float = 1.0, exclude: tuple[str, ...] = (), start_dela
     ``wait_for`` has a subscriber."""
     if not rate > 0.0:
         raise BagError(f"--rate must be > 0, got {rate}")
-    node = rclpy.create_node("railslip_player")
     reader = BagReader(bag)
+    channels = reader.scan_channels()
+    contract = {t.rsplit("/", 1)[-1] for t in TOPICS}
+    for flag, names in (("--exclude", exclude), ("--wait-for", wait_for)):
+        # a misspelt --exclude torque_command would put the recorded torque on a live graph; a topic
+        # of the contract the bag lacks is nothing to exclude (an offline bag has no controller_state)
+        unknown = [n for n in names if not any(t == n or t.rsplit("/", 1)[-1] == n for t in channels)
+                   and (flag == "--wait-for" or n.rsplit("/", 1)[-1] not in contract)]
+        if unknown:
+            raise BagError(f"{flag} {' '.join(unknown)}: no such topic in {bag} (topics: {', '.join(sorted(channels))})")
+    node = rclpy.create_node("railslip_player")
 
     def skipped(topic: str) -> bool:
         return topic in exclude or topic.rsplit("/", 1)[-1] in exclude
 
     publishers = {topic: node.create_publisher(message_class(schema.name), topic, _qos(dict(channel.metadata)))
-                  for topic, (channel, schema) in reader.scan_channels().items() if not skipped(topic)}
+                  for topic, (channel, schema) in channels.items() if not skipped(topic)}
     waited = [p for t, p in publishers.items() if t in wait_for or t.rsplit("/", 1)[-1] in wait_for]
     published = 0
     try:
