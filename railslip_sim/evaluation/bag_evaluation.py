@@ -295,6 +295,8 @@ def evaluate_main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if args.workers is not None and args.workers < 1:
         parser.error(f"--workers must be >= 1, got {args.workers}")
+    if not args.wheel_radius > 0.0:  # the measured slip's R (without ground_truth); NaN refused too
+        parser.error(f"--wheel-radius must be > 0 m, got {args.wheel_radius}")
     from railslip_sim.evaluation.fleet import is_bag
 
     if len(args.bags) > 1 or not is_bag(args.bags[0]):

@@ -79,3 +79,11 @@ def test_dask_client_refuses_an_empty_local_cluster():
     with pytest.raises(engine.EngineError, match="workers must be >= 1, got 0"):
         with engine.dask_client(workers=0):
             pass
+
+
+@pytest.mark.parametrize("radius", ["0", "-0.625", "nan"])
+def test_evaluate_refuses_a_wheel_radius_that_is_not_positive(radius, tmp_path, capsys):
+    """Before: accepted, and a bag without ground_truth was evaluated with a negative slip scale."""
+    with pytest.raises(SystemExit) as stop:
+        evaluate_main([*_bags(tmp_path), "--wheel-radius", radius])
+    assert stop.value.code == 2 and "--wheel-radius must be > 0 m" in capsys.readouterr().err
