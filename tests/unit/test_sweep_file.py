@@ -203,9 +203,7 @@ def test_a_changed_base_file_is_read_again_wherever_it_lies(tmp_path, where):
     if where == "beside the sweep":
         base = tmp_path / "base.yaml"
         base_name = str(base)
-    else:
-        if not os.access(S.config_dir(), os.W_OK):
-            pytest.skip("the config folder is not writable here")
+    else:  # the checkout's config folder (the suite runs from a clone, where it is writable)
         sub = S.config_dir() / f"_test_base_{os.getpid()}"
         sub.mkdir()
         base, base_name = sub / "base.yaml", f"{sub.name}/base.yaml"
