@@ -17,8 +17,7 @@ publish. :meth:`tick` is the watchdog, called by the node's timer. Rules (docs/f
   the watchdog, the velocity guard, a time-base resync) the command moves towards its target at
   most ``limits.torque_ramp_nm_s`` x dt per step. When the law takes over again (enable, recovery,
   a retune) it starts from the last command and is rate-limited the same way until it meets the
-  law's own command, inside the ramp's window or passed between two steps (status ``ramping``;
-  adaptation frozen meanwhile; docs/fail_safe.md, "After a stall"). The only unramped start is
+  law's own command (status ``ramping``; adaptation frozen meanwhile). The only unramped start is
   the very first command after configure: the law is in charge from its first sample, as in the
   offline loop (``start_enabled`` in lockstep).
 - |command| <= ``limits.torque_max_nm`` always; a non-finite command or an arithmetic error of
@@ -126,7 +125,6 @@ class ControllerCore:
         self.log: list[str] = []  # ERROR lines for the node's logger (drained by the node)
         self.notes: list[str] = []  # INFO lines for the node's logger, logged after the publish (drained by the node)
         self._ramp_in = False
-        self._ramp_side = 0  # the side of the last command the law's command lay on in the ramp-in's last step
         self._retune_pending = False
         self.vehicle: tuple[VehicleStage, int] | None = None  # (the stage over the node's cores, this joint)
         # watchdog
@@ -448,17 +446,9 @@ class ControllerCore:
         demand_bound = demand is not None and law.window_bound and (
             abs(command - (demand[0] if x["s_d"] < 0.0 else demand[1])) <= 1e-9 * max(1.0, abs(command)))
         if ramp_in and law.window_bound and not demand_bound:
-            # which side of the last command the law's own command lies on; on the other side than in the
-            # ramp's last step it has passed the ramp between the two: met, the ramp-in is over. A law that
-            # moves faster than the ramp never lands inside the window (the EP07 wheel spinning up on the
-            # falling side after a stall): before, it stayed ``ramping`` while the slip ran away
-            side = 1 if law.command_nm > previous else -1 if law.command_nm < previous else self._ramp_side
-            if self._ramp_side and side != self._ramp_side:
-                self._ramp_in, self._ramp_side = False, 0
-            else:
-                status, self._ramp_in, self._ramp_side = "ramping", True, side
+            status, self._ramp_in = "ramping", True
         else:
-            self._ramp_in, self._ramp_side = False, 0
+            self._ramp_in = False
         if status not in TRACKING_STATUSES and status != "ramping":
             status_limited = True  # a guard inside the law: it ramps at the same rate
         else:
@@ -548,8 +538,6 @@ class ControllerCore:
             self.applied_nm = command
             law.output_nm = command  # what the drive was told (a law's ramp starts there); its own command_nm stays
             self.status = status
-            if status != "ramping":  # a hold between two ramp-ins: the next one starts afresh
-                self._ramp_side = 0
             self._last_output = (t_ns, step)
             if self.vehicle is not None:  # for the next period's redistribution
                 self.vehicle[0].commands_nm[self.vehicle[1]] = command
@@ -613,10 +601,6 @@ class ControllerCore:
         return self.output(stamp, command, "watchdog", math.nan, step=False)
 
     def _watchdog_start(self, kind: str, wall_ns: int, clock_ns: int | None, timeout_ns: int) -> None:
-        if self._wd_kind == "frozen":  # its ramp went out (a real-time drive applies it): the next one goes on from
-            # there; from the last step's command it jumped back (seen: 23 -> 58 kN m in one tick when the sim clock's
-            # timeout followed the wall clock's, real_time_factor 0.2)
-            self.applied_nm = self.law.output_nm = self._wd_nm
         silent_ns = (clock_ns - self.last_trigger_ns) if kind == "sim" else wall_ns - self.last_trigger_wall_ns
         clock = {"sim": "sim time", "frozen": "wall time, sim clock frozen or lockstep slow", "wall": "wall time"}[kind]
         self.watchdog_reason = (f"no {WHEEL_SPEED} for {silent_ns * 1e-9:.2f} s of {clock} "
