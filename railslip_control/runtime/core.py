@@ -583,8 +583,9 @@ class ControllerCore:
         self._wd_last_ns = now
         elapsed_s = since * 1e-9
         step = self.limits.torque_ramp_nm_s * elapsed_s
-        t_max = self.limits.torque_max_nm  # a limit lowered while the samples are gone: at once, as in a step
-        command = min(max(min(max(0.0, current - step), current + step), -t_max), t_max)
+        # towards 0 by the ramp, within the newest torque_max (a limit lowered while the samples are gone: at
+        # once, as in a step): the output stage's own bound
+        command = self._limit(min(max(0.0, current - step), current + step), 0.0, False)
         if kind == "frozen":
             self._wd_nm = command
             stamp = self.last_step_ns if clock_ns is None else min(clock_ns, self.last_step_ns)
