@@ -35,6 +35,7 @@ def init(*, ros_args_only: str | None = None, **kwargs) -> None:
     from railslip_msgs_py.ros.qos import use_shipped_dds_profile
 
     argv = list(sys.argv if kwargs.get("args") is None else kwargs["args"])
+    name = ros_args_only or Path(argv[0] if argv and not argv[0].startswith("-") else "railslip").name
     if ros_args_only is not None and any(a in ("-h", "--help") for a in _own_args(argv)):
         print(f"usage: {ros_args_only} [--ros-args [--params-file FILE] [-p NAME:=VALUE] [-r __ns:=/NS] ...]\n"
               f"A ROS 2 node; it takes ROS arguments only. Its parameters: docs/parameters.md "
@@ -42,7 +43,7 @@ def init(*, ros_args_only: str | None = None, **kwargs) -> None:
         raise SystemExit(0)
     problem = command_line_problem(argv, ros_args_only is not None)
     if problem:
-        _refuse(ros_args_only or Path(argv[0] if argv else "railslip").name, problem)
+        _refuse(name, problem)
     use_shipped_dds_profile()
     # rcl logs "Failed to parse global arguments" on stderr before it raises: our one line says it
     before = rclpy.logging.get_logger_level("rcl")
@@ -59,7 +60,7 @@ def init(*, ros_args_only: str | None = None, **kwargs) -> None:
         if problem or not any(a.startswith("rcl:=") for a in argv):
             rclpy.logging.set_logger_level("rcl", before)
     if problem:
-        _refuse(ros_args_only or Path(argv[0] if argv else "railslip").name, problem)
+        _refuse(name, problem)
 
 
 def _split(argv: list[str]) -> tuple[list[str], list[str]]:
